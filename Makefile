@@ -1,0 +1,39 @@
+# Two commands set everything up on a fresh Debian 12 / Python 3.11 machine:
+#   make run    create .venv, install pinned deps, build ctramp_msgs, run the stack
+#   make test   the same set-up, then the whole test suite
+# Every step is idempotent: a second run skips what is already done.
+SHELL := /bin/bash
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+PY := $(VENV)/bin/python
+PKGS := ros2_ws/src/ctramp_mapping ros2_ws/src/ctramp_sim ros2_ws/src/ctramp_inference
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export PIP_DISABLE_PIP_VERSION_CHECK := 1
+
+.PHONY: setup run test msgs bench clean
+
+setup: $(VENV)/.pkgs-stamp msgs
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+
+$(VENV)/.deps-stamp: requirements.txt requirements-build.txt | $(PY)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -r requirements.txt -r requirements-build.txt
+	touch $@
+
+$(VENV)/.pkgs-stamp: $(VENV)/.deps-stamp $(foreach p,$(PKGS),$(p)/setup.py $(p)/package.xml)
+	$(PY) -m pip install -q --no-deps --no-build-isolation $(foreach p,$(PKGS),-e $(p))
+	touch $@
+
+msgs: $(VENV)/.deps-stamp
+	VENV=$(abspath $(VENV)) tools/build_msgs.sh
+
+run: setup
+	$(PY) run_stack.py $(ARGS)
+
+test: setup
+	$(PY) -m pytest $(PYTEST_ARGS)
+
+clean:
+	rm -rf build $(VENV)

@@ -1,0 +1,33 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "ctramp_inference"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="CTrAMP-ROS developers",
+    maintainer_email="dev@ctramp-ros.invalid",
+    description=open("package.xml").read().split("<description>")[1].split("</description>")[0],
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "ctramp-inference = ctramp_inference.inference_node:main",
+            "ctramp-build-dataset = ctramp_inference.data.build_dataset:main",
+            "ctramp-train = ctramp_inference.training.train:main",
+            "ctramp-predict = ctramp_inference.predict_cli:main",
+            "ctramp-eval-retrieval = ctramp_inference.evaluation.retrieval:main",
+            "ctramp-benchmark = ctramp_inference.evaluation.benchmark:main",
+        ],
+    },
+)

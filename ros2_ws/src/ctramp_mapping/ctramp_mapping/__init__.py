@@ -1,0 +1,1 @@
+"""Elevation mapping: fuses LiDAR point clouds into per-robot heightmaps and records each robot's own trajectory."""
