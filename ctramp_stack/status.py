@@ -1,0 +1,87 @@
+"""The live status line of run_stack.py: sim time, real-time factor, each robot's explored
+fraction, predictions made and the last information gain (thesis eq. 3.2, I = (P_N - H_N) / E_N)."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from ctramp_msgs.msg import HeightMap
+from rosgraph_msgs.msg import Clock
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class StatusMonitor:
+    def __init__(self, num_robots: int, use_sim_time: bool = True) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("run_stack_status", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.robots = [f"robot{k}" for k in range(1, num_robots + 1)]
+        self.sim_time_s: float | None = None
+        self.clock_samples: list[tuple[float, float]] = []  # (wall, sim)
+        self.known: dict[str, int] = {}
+        self.total: dict[str, int] = {}
+        self.predictions: dict[str, int] = {r: 0 for r in self.robots}
+        self.info_gain: dict[str, float | None] = {r: None for r in self.robots}
+        if use_sim_time:
+            self.node.create_subscription(Clock, "/clock", self._on_clock, 10)
+        for r in self.robots:
+            self.node.create_subscription(HeightMap, f"/{r}/elevation_map",
+                                          lambda m, r=r: self._on_map(r, m), LATCHED)
+            self.node.create_subscription(HeightMap, f"/{r}/predicted_heightmap",
+                                          lambda m, r=r: self._on_prediction(r, m), LATCHED)
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.sim_time_s = msg.clock.sec + msg.clock.nanosec * 1e-9
+        now = time.monotonic()
+        if not self.clock_samples or now - self.clock_samples[-1][0] > 0.25:
+            self.clock_samples.append((now, self.sim_time_s))
+            self.clock_samples = self.clock_samples[-40:]
+
+    def _on_map(self, robot: str, msg: HeightMap) -> None:
+        data = np.frombuffer(msg.data, dtype=np.float32) if len(msg.data) else np.zeros(0, np.float32)
+        self.known[robot] = int(np.count_nonzero(~np.isnan(data)))
+        self.total[robot] = int(msg.width * msg.height)
+
+    def _on_prediction(self, robot: str, msg: HeightMap) -> None:
+        data = np.frombuffer(msg.data, dtype=np.float32)
+        n_pred = int(np.count_nonzero(~np.isnan(data)))
+        total = max(int(msg.width * msg.height), 1)
+        self.predictions[robot] += 1
+        self.info_gain[robot] = (n_pred - self.known.get(robot, 0)) / total
+
+    def spin_some(self, duration_s: float) -> None:
+        deadline = time.monotonic() + duration_s
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=max(0.0, min(0.02, deadline - time.monotonic())))
+
+    def real_time_factor(self) -> float | None:
+        if len(self.clock_samples) < 2:
+            return None
+        (w0, s0), (w1, s1) = self.clock_samples[max(0, len(self.clock_samples) - 20)], self.clock_samples[-1]
+        return (s1 - s0) / (w1 - w0) if w1 > w0 else None
+
+    def status_line(self, wall_s: float) -> str:
+        rtf = self.real_time_factor()
+        parts = [f"wall {wall_s:6.1f}s",
+                 f"sim {self.sim_time_s:6.1f}s" if self.sim_time_s is not None else "sim   --  ",
+                 f"RTF {rtf:4.2f}" if rtf is not None else "RTF  -- "]
+        for r in self.robots:
+            explored = (f"{100.0 * self.known[r] / self.total[r]:4.1f}%" if self.total.get(r) else "  -- ")
+            ig = self.info_gain[r]
+            parts.append(f"{r}: explored {explored} pred {self.predictions[r]}"
+                         + (f" IG {ig:+.3f}" if ig is not None else ""))
+        return " | ".join(parts)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        if self.context.ok():
+            self.context.shutdown()

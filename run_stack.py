@@ -1,0 +1,85 @@
+#!/usr/bin/env python3
+"""Start the whole CTrAMP-ROS stack as separate processes (ROS 2 launch is not available).
+
+    python run_stack.py                       # 2 robots, headless, until Ctrl-C
+    python run_stack.py --robots 3 --seed 1000007 --duration 120 --record runs/live.bag
+    python run_stack.py --no-sim --robots 2   # real robots: drivers publish odom + points
+
+Processes: ctramp_sim (world, unless --no-sim), per robot: mapping, navigator and inference,
+the trajectory relay, and optionally the recorder. Each child's output is prefixed with its
+name. Supervision policy (see README "Supervision"): a child that exits is reported by name
+with its exit code; per-robot nodes are restarted up to --max-restarts times, except on exit
+code 2 (configuration error: missing/corrupt model, bad parameter), which shuts the stack
+down, as does the death of the sim, the relay or the recorder. Ctrl-C / SIGTERM stops every
+child within 5 s (SIGINT, then SIGTERM, then SIGKILL) and finalizes a recording.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parent
+VENV_PYTHON = REPO_ROOT / ".venv" / "bin" / "python"
+
+
+def _reexec_in_venv() -> None:
+    """Run under the project's virtual environment when started with another python."""
+    if VENV_PYTHON.exists() and Path(sys.prefix).resolve() != (REPO_ROOT / ".venv").resolve():
+        os.execv(str(VENV_PYTHON), [str(VENV_PYTHON), *sys.argv])
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--robots", type=int, default=2, help="number of robots, 1..6 (default 2)")
+    p.add_argument("--seed", type=int, default=1_000_001,
+                   help="environment seed; the default lies in the test range training never saw")
+    p.add_argument("--comm-range", type=float, default=10.0, help="relay communication range c [m]")
+    p.add_argument("--duration", type=float, default=0.0,
+                   help="stop after this many seconds of wall time (0 = until Ctrl-C)")
+    p.add_argument("--gui", action="store_true", help="open the pybullet GUI")
+    p.add_argument("--record", type=Path, default=None,
+                   help="record every topic into this rosbag2 (MCAP) directory")
+    p.add_argument("--params", type=Path, default=None,
+                   help="ROS 2 parameter YAML passed to every node (--params-file)")
+    p.add_argument("--no-sim", action="store_true",
+                   help="do not start the simulator: real drivers publish /robotN/odom and /robotN/points")
+    p.add_argument("--no-inference", action="store_true", help="do not start the inference nodes")
+    p.add_argument("--model-dir", type=Path, default=REPO_ROOT / "models", help="trained weights")
+    p.add_argument("--real-time", type=float, default=1.0,
+                   help="sim speed target as a real-time factor (0 = as fast as possible)")
+    p.add_argument("--max-restarts", type=int, default=2, help="restarts per per-robot node")
+    p.add_argument("--log-dir", type=Path, default=None, help="also write each child's log here")
+    p.add_argument("--status-period", type=float, default=2.0, help="status line period [s]")
+    args = p.parse_args(argv)
+    if not 1 <= args.robots <= 6:
+        p.error(f"--robots must be 1..6, got {args.robots}")
+    if args.comm_range <= 0:
+        p.error(f"--comm-range must be > 0 m, got {args.comm_range}")
+    if args.duration < 0:
+        p.error(f"--duration must be >= 0, got {args.duration}")
+    if args.params is not None and not args.params.is_file():
+        p.error(f"--params: no such file {args.params}")
+    return args
+
+
+def configure_environment() -> None:
+    """DDS stays on this host; the stack gets its own domain unless the user chose one."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("ROS_DOMAIN_ID", "42")
+    os.environ.setdefault("PYTHONUNBUFFERED", "1")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    configure_environment()
+    from ctramp_stack.supervisor import run  # noqa: E402  (after the environment is set)
+
+    return run(args)
+
+
+if __name__ == "__main__":
+    _reexec_in_venv()
+    sys.exit(main())
