@@ -2,7 +2,8 @@
 
 Run: .venv/bin/python benchmarks/bench_planner.py [--runs 7]
 Prints, per grid size: median / max plan() time over runs (random seeds, corner-to-corner
-queries on a 30 m map with ~40 rectangular obstacles), the expansions and the costmap build time.
+queries on a 30 m map with ~40 rectangular obstacles: the worst case), the expansions, the
+costmap build time, and the median of a typical query (random free cells 8-15 m apart).
 """
 from __future__ import annotations
 
@@ -36,7 +37,7 @@ def main() -> None:
     args = ap.parse_args()
     for cells in (128, 256):
         res = args.size_m / cells
-        t_plan, t_build, expansions, found = [], [], [], 0
+        t_plan, t_build, t_typical, expansions, found = [], [], [], [], 0
         for seed in range(args.runs):
             rng = np.random.default_rng(seed)
             obstacle = random_obstacles(cells, rng)
@@ -50,11 +51,23 @@ def main() -> None:
             if r is not None:
                 found += 1
                 expansions.append(r.expansions)
+            # typical navigation query: random free start and goal 8-15 m apart
+            free_j, free_i = np.nonzero(~cm.lethal)
+            while True:
+                a, b = rng.integers(0, free_i.size, size=2)
+                sa = cm.cell_to_world(free_i[a], free_j[a])
+                sb = cm.cell_to_world(free_i[b], free_j[b])
+                if 8.0 <= np.hypot(sa[0] - sb[0], sa[1] - sb[1]) <= 15.0:
+                    break
+            t3 = time.perf_counter()
+            plan(cm, (float(sa[0]), float(sa[1])), (float(sb[0]), float(sb[1])))
+            t_typical.append(time.perf_counter() - t3)
         print(f"{cells}x{cells}: plan median {1e3 * statistics.median(t_plan):.1f} ms "
               f"(max {1e3 * max(t_plan):.1f} ms), costmap build median "
               f"{1e3 * statistics.median(t_build):.2f} ms, expansions median "
               f"{statistics.median(expansions) if expansions else 0:.0f}, "
-              f"paths found {found}/{args.runs}")
+              f"paths found {found}/{args.runs}; typical 8-15 m query median "
+              f"{1e3 * statistics.median(t_typical):.1f} ms")
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ float arrays in metres with NaN = unknown (docs/architecture.md).
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import asdict, dataclass
 from typing import Any, Optional, Sequence
 
@@ -208,8 +209,6 @@ def accuracy_information_gain_curve(input_height: np.ndarray, prediction: Any,
     with np.errstate(invalid="ignore", divide="ignore"):
         acc = 1.0 - (err_kept + err_obs) / (n_kept + n_obs)
         acc_pred = np.where(n_kept > 0, 1.0 - err_kept / np.maximum(n_kept, 1), np.nan)
-    if n_kept.size and n_obs == 0:
-        acc = np.where(n_kept > 0, acc, np.nan)
     return Curve(taus, n_kept / float(input_height.size), acc, acc_pred)
 
 
@@ -217,22 +216,12 @@ def mean_curve(curves: Sequence[Curve]) -> Curve:
     """Average curves over samples at each threshold (NaN accuracies ignored)."""
     if not curves:
         raise ValueError("mean_curve needs at least one curve")
-    with np.errstate(invalid="ignore"), _quiet_nanmean():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
         return Curve(curves[0].thresholds,
                      np.mean([c.information_gain for c in curves], axis=0),
                      np.nanmean([c.accuracy for c in curves], axis=0),
                      np.nanmean([c.accuracy_predicted for c in curves], axis=0))
-
-
-class _quiet_nanmean:
-    def __enter__(self) -> None:
-        import warnings
-        self._w = warnings.catch_warnings()
-        self._w.__enter__()
-        warnings.simplefilter("ignore", RuntimeWarning)
-
-    def __exit__(self, *exc: object) -> None:
-        self._w.__exit__(*exc)
 
 
 def curve_envelope(information_gain: np.ndarray, accuracy: np.ndarray,

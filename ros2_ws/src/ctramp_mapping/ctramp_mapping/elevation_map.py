@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ctramp_mapping.layers import ObstacleConfig, obstacle_grid
 from ctramp_mapping.transforms import is_rotation
 
 
@@ -127,10 +128,9 @@ class ElevationMap:
     def shape(self) -> tuple[int, int]:
         return self.elevation.shape  # type: ignore[return-value]
 
-    def obstacle_layer(self, obstacle_height_m: float = 0.6, ground_window_m: float = 1.2) -> np.ndarray:
+    def obstacle_layer(self, cfg: ObstacleConfig | None = None) -> np.ndarray:
         """int8 [j, i]: 100 obstacle, 0 free, -1 unknown (see layers.obstacle_grid)."""
-        from ctramp_mapping.layers import obstacle_grid
-        return obstacle_grid(self.elevation, self.resolution_m, obstacle_height_m, ground_window_m)
+        return obstacle_grid(self.elevation, self.resolution_m, cfg or ObstacleConfig())
 
     def fuse(self, points_sensor: np.ndarray, rotation: np.ndarray, translation: np.ndarray,
              stamp_s: float) -> FuseStats:

@@ -1,6 +1,8 @@
 """Derived layers of an elevation map (arrays [j, i], NaN = unknown), plain numpy + OpenCV."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -29,19 +31,41 @@ def local_ground(elevation: np.ndarray, resolution_m: float, window_m: float = 1
     return ground
 
 
-def obstacle_mask(elevation: np.ndarray, resolution_m: float, obstacle_height_m: float = 0.6,
-                  ground_window_m: float = 1.2) -> np.ndarray:
-    """bool [j, i]: known cells higher than obstacle_height_m above their local ground."""
-    ground = local_ground(elevation, resolution_m, ground_window_m)
+@dataclass(frozen=True)
+class ObstacleConfig:
+    """A known cell is an obstacle when either test holds.
+
+    - height: more than obstacle_height_m above the local ground (min over ground_window_m),
+      the thesis's move_base obstacle height;
+    - step: more than step_height_m above the min over step_window_m (a wall: 0.45 m within
+      ~0.25 m is a step far over any slope or ground clearance of a Jackal). A LiDAR mounted
+      ~0.3 m up sees walls from below and often not their top edge, so a 0.7 m wall can read
+      0.55 m; the step test still flags it. step_height_m <= 0 disables it.
+    """
+    obstacle_height_m: float = 0.6
+    ground_window_m: float = 1.2
+    step_height_m: float = 0.45
+    step_window_m: float = 0.6
+
+    def validate(self) -> None:
+        for name in ("obstacle_height_m", "ground_window_m", "step_window_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"ObstacleConfig.{name} must be > 0, got {getattr(self, name)!r}")
+
+
+def obstacle_mask(elevation: np.ndarray, resolution_m: float, cfg: ObstacleConfig = ObstacleConfig()) -> np.ndarray:
+    """bool [j, i]: known cells that are obstacles by the height or step test (ObstacleConfig)."""
     with np.errstate(invalid="ignore"):
-        return (elevation - ground) > obstacle_height_m
+        mask = (elevation - local_ground(elevation, resolution_m, cfg.ground_window_m)) > cfg.obstacle_height_m
+        if cfg.step_height_m > 0:
+            mask |= (elevation - local_ground(elevation, resolution_m, cfg.step_window_m)) > cfg.step_height_m
+    return mask
 
 
-def obstacle_grid(elevation: np.ndarray, resolution_m: float, obstacle_height_m: float = 0.6,
-                  ground_window_m: float = 1.2) -> np.ndarray:
+def obstacle_grid(elevation: np.ndarray, resolution_m: float, cfg: ObstacleConfig = ObstacleConfig()) -> np.ndarray:
     """int8 [j, i] for nav_msgs/OccupancyGrid: 100 obstacle, 0 free, -1 unknown."""
     out = np.where(np.isnan(elevation), np.int8(UNKNOWN), np.int8(FREE)).astype(np.int8)
-    out[obstacle_mask(elevation, resolution_m, obstacle_height_m, ground_window_m)] = OBSTACLE
+    out[obstacle_mask(elevation, resolution_m, cfg)] = OBSTACLE
     return out
 
 

@@ -8,12 +8,12 @@ optimistic (free) by default, the way move_base plans through unexplored space.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
 
-OBSTACLE_MIN_HEIGHT_M = 0.6  # move_base minimum obstacle height used by the thesis
+from ctramp_sim.terrain import OBSTACLE_MIN_HEIGHT_M  # 0.6 m, the thesis's move_base value
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,8 @@ class Costmap:
     obstacle: np.ndarray          # the (un-inflated) obstacle cells used to build it
     resolution_m: float
     origin_xy: tuple[float, float] = (0.0, 0.0)
+    clearance_m: np.ndarray | None = None  # cell centre to the nearest obstacle cell's edge
+    robot_radius_m: float = 0.0
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -78,8 +80,7 @@ class Costmap:
         Lets the planner leave the robot's cell when the robot sits inside the inflation band.
         """
         disc = disc_mask(self.lethal.shape, self.resolution_m, self.origin_xy, x, y, radius_m)
-        return Costmap(self.lethal & ~disc, self.cost, self.obstacle, self.resolution_m,
-                       self.origin_xy)
+        return replace(self, lethal=self.lethal & ~disc)
 
 
 def disc_mask(shape: tuple[int, int], resolution_m: float, origin_xy: tuple[float, float],
@@ -160,7 +161,8 @@ def build_costmap(obstacle: np.ndarray, resolution_m: float, cfg: CostmapConfig 
     if unknown is not None and cfg.unknown_cost > 0.0:
         cost = cost + np.float32(cfg.unknown_cost) * unknown.astype(np.float32)
     return Costmap(lethal=lethal, cost=cost, obstacle=obstacle, resolution_m=float(resolution_m),
-                   origin_xy=(float(origin_xy[0]), float(origin_xy[1])))
+                   origin_xy=(float(origin_xy[0]), float(origin_xy[1])),
+                   clearance_m=clearance_m.astype(np.float32), robot_radius_m=cfg.robot_radius_m)
 
 
 def costmap_from_grid(grid: np.ndarray, resolution_m: float, cfg: CostmapConfig = CostmapConfig(),
@@ -175,17 +177,3 @@ def costmap_from_elevation(heights: np.ndarray, resolution_m: float,
                            min_height_m: float = OBSTACLE_MIN_HEIGHT_M) -> Costmap:
     obstacle, unknown = obstacle_layer_from_elevation(heights, resolution_m, min_height_m)
     return build_costmap(obstacle, resolution_m, cfg, unknown, origin_xy)
-
-
-def largest_free_region(lethal: np.ndarray) -> np.ndarray:
-    """bool[j, i]: the largest 8-connected component of non-lethal cells (empty if none).
-
-    Local fallback for ctramp_sim.traversability.largest_traversable_region when only a
-    lethal mask is at hand.
-    """
-    free = (~np.asarray(lethal, dtype=bool)).astype(np.uint8)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(free, connectivity=8)
-    if n <= 1:
-        return np.zeros(free.shape, bool)
-    best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    return labels == best

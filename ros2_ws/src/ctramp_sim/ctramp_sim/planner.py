@@ -219,10 +219,14 @@ def plan(costmap: Costmap, start_xy: tuple[float, float], goal_xy: tuple[float, 
 
 
 def path_blocked(costmap: Costmap, path_xy: np.ndarray, from_index: int = 0,
-                 ignore_radius_m: float = 0.0, robot_xy: tuple[float, float] | None = None) -> bool:
-    """True when the path from from_index on crosses a lethal cell (or leaves the grid).
+                 ignore_radius_m: float = 0.0, robot_xy: tuple[float, float] | None = None,
+                 tolerance_m: float | None = None) -> bool:
+    """True when the path from from_index on runs into an obstacle (or leaves the grid).
 
-    Points within ignore_radius_m of robot_xy are skipped (the robot's own cleared footprint).
+    "Into" means closer than robot_radius_m - tolerance_m (default one cell) to an obstacle
+    cell's edge: grazing the lethal band by discretisation (shortcuts between cell centres)
+    does not trigger a replan. Points within ignore_radius_m of robot_xy are skipped (the
+    robot's own cleared footprint).
     """
     if path_xy is None or len(path_xy) < 2:
         return False
@@ -244,4 +248,9 @@ def path_blocked(costmap: Costmap, path_xy: np.ndarray, from_index: int = 0,
     inside = (ii >= 0) & (ii < nx) & (jj >= 0) & (jj < ny)
     if not inside.all():
         return True
-    return bool(costmap.lethal[jj, ii].any())
+    if costmap.clearance_m is None:
+        return bool(costmap.lethal[jj, ii].any())
+    tol = res if tolerance_m is None else tolerance_m
+    limit = max(costmap.robot_radius_m - tol, 0.0)
+    hit = costmap.obstacle[jj, ii] | (costmap.clearance_m[jj, ii] < limit)
+    return bool(hit.any())

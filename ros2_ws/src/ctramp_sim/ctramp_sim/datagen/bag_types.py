@@ -60,3 +60,47 @@ def register_ctramp_msgs(typestore: Typestore, msg_dir: Path | None = None) -> T
 def ctramp_typestore() -> Typestore:
     """The shared typestore (ROS2_JAZZY + ctramp_msgs); cached per process."""
     return register_ctramp_msgs(get_typestore(Stores.ROS2_JAZZY))
+
+
+def _find_interface_file(msgtype: str) -> Path | None:
+    """``pkg/msg/Name`` -> ``<prefix>/share/pkg/msg/Name.msg`` from the ament index, if installed."""
+    pkg, _, name = msgtype.split("/")
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    prefixes.append(sys.prefix)
+    for prefix in prefixes:
+        path = Path(prefix) / "share" / pkg / "msg" / f"{name}.msg"
+        if path.is_file():
+            return path
+    return None
+
+
+def ensure_type(typestore: Typestore, msgtype: str) -> bool:
+    """Make ``msgtype`` known to ``typestore``, registering its installed .msg (and the .msg files
+    of the types it uses) on demand. False when a definition cannot be found."""
+    if msgtype in typestore.fielddefs:
+        return True
+    pending, types = [msgtype], {}
+    while pending:
+        name = pending.pop()
+        if name in typestore.fielddefs or name in types:
+            continue
+        path = _find_interface_file(name)
+        if path is None:
+            return False
+        found = get_types_from_msg(path.read_text(encoding="utf8"), name)
+        types.update(found)
+        for _, fields in found.values():
+            pending.extend(_referenced_types(desc) for _, desc in fields)
+        pending = [p for p in pending if p]
+    typestore.register(types)
+    return msgtype in typestore.fielddefs
+
+
+def _referenced_types(desc: tuple) -> str | None:
+    """The message type a rosbags field description refers to (through arrays), else None."""
+    kind, sub = desc
+    if kind.name == "NAME":
+        return sub
+    if kind.name in ("ARRAY", "SEQUENCE"):
+        return _referenced_types(sub[0])
+    return None

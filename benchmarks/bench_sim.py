@@ -1,0 +1,74 @@
+"""Headless simulator speed: physics steps/s, ms per LiDAR scan, real-time factor.
+
+    .venv/bin/python benchmarks/bench_sim.py                      # 1, 2, 6 robots, 240 Hz
+    .venv/bin/python benchmarks/bench_sim.py --robots 2 --physics-hz 120 --substeps 2 --threads 2
+
+Each configuration drives every robot in a slow circle for --sim-s seconds of sim time
+with a 5,760-ray LiDAR at 10 Hz per robot (scans batched with scan_all), --repeats
+times; prints the medians.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from ctramp_sim.lidar import LidarConfig
+from ctramp_sim.terrain import TerrainConfig, generate_terrain
+from ctramp_sim.traversability import largest_traversable_region, sample_points
+from ctramp_sim.world import PhysicsConfig, SimWorld
+
+
+def run_once(n_robots: int, sim_s: float, physics: PhysicsConfig, lidar: LidarConfig, seed: int) -> dict:
+    terrain = generate_terrain(TerrainConfig(), seed)
+    region = largest_traversable_region(terrain)
+    xy = sample_points(region, n_robots, 3.0, np.random.default_rng(seed), terrain.resolution_m)
+    starts = [(x, y, 0.0) for x, y in xy]
+    with SimWorld(terrain, starts, lidar, physics=physics) as world:
+        for k in range(n_robots):
+            world.set_cmd_vel(k, 0.5, 0.3)
+        physics_s = scan_s = 0.0
+        scans = steps = 0
+        next_scan = 0.0
+        t_start = time.perf_counter()
+        while world.sim_time_s < sim_s:
+            if world.sim_time_s >= next_scan - 1e-9:
+                t0 = time.perf_counter()
+                world.scan_all()
+                scan_s += time.perf_counter() - t0
+                scans += 1
+                next_scan += lidar.period_s
+            t0 = time.perf_counter()
+            world.step()
+            physics_s += time.perf_counter() - t0
+            steps += 1
+        wall = time.perf_counter() - t_start
+    return {"steps_per_s": steps / physics_s, "ms_per_scan": 1000 * scan_s / (scans * n_robots),
+            "rtf": sim_s / wall}
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--robots", type=int, nargs="+", default=[1, 2, 6])
+    ap.add_argument("--sim-s", type=float, default=5.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--physics-hz", type=float, default=240.0)
+    ap.add_argument("--substeps", type=int, default=1)
+    ap.add_argument("--threads", type=int, default=2, help="rayTestBatch threads")
+    ap.add_argument("--horizontal-steps", type=int, default=360)
+    args = ap.parse_args(argv)
+    physics = PhysicsConfig(physics_hz=args.physics_hz, substeps=args.substeps)
+    lidar = LidarConfig(horizontal_steps=args.horizontal_steps, num_threads=args.threads)
+    print(f"physics {args.physics_hz} Hz x{args.substeps} substeps, {lidar.num_rays} rays at {lidar.rate_hz} Hz, "
+          f"threads {args.threads}, {args.sim_s} sim s, median of {args.repeats}")
+    for n in args.robots:
+        runs = [run_once(n, args.sim_s, physics, lidar, seed) for seed in range(args.repeats)]
+        med = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
+        print(f"robots {n}: steps/s {med['steps_per_s']:.0f}  ms/scan {med['ms_per_scan']:.1f}  "
+              f"RTF {med['rtf']:.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,27 @@
+# cpu preset: trains CTrAMP + the three map-completion ensembles on 2 CPU cores in <= 90 min.
+# Budget by time: each stage stops at max_minutes (or --max-minutes) even mid-epoch.
+name: cpu
+map_cells: 128          # 256 data are 2x2-averaged (known cells only)
+size_m: 30.0
+seed: 0
+num_threads: 2
+bf16: false
+trajectory: {d_model: 128, n_layers: 4, n_heads: 4, d_ff: 512, dropout: 0.0, embed_dim: 128}
+map: {depth: 18, base_width: 32, embed_dim: 128, dropout: 0.0}
+ctramp_train: {batch_size: 64, lr: 5.0e-4, weight_decay: 0.1, epochs: 100, max_minutes: 30.0, warmup_steps: 50, grad_clip: 1.0}
+random_subtrajectory_prob: 0.3
+ensemble:
+  widths: [16, 32, 64]  # half the paper's 32/64/128
+  latent_channels: 64   # latent 8x8x64 at 128 cells
+  latent_coords: true
+  kl_weight: 0.0        # thesis omits KL; Shrestha et al. used 0.01
+  obstacle_weight: 3.0  # thesis weighted BCE
+  region_weight: 1.0
+  terrain_weight: 1.0
+  obstacle_height_m: 0.7
+  obstacle_threshold: 0.5
+  region_threshold: 0.5
+  min_blob_area_m2: 0.3
+  observed_obstacle_threshold_m: 0.5
+  finetune_trajectory: false
+vae_train: {batch_size: 32, lr: 1.0e-3, weight_decay: 1.0e-5, epochs: 100, max_minutes: 18.0, warmup_steps: 0, grad_clip: 1.0}

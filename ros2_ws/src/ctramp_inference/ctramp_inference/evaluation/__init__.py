@@ -1,0 +1,1 @@
+"""Offline benchmark (``ctramp-benchmark``), markdown/PNG report and live-run metrics."""

@@ -1,0 +1,322 @@
+"""Offline benchmark: learned predictors vs non-learned references on unseen test environments.
+
+Runnable commands::
+
+    ctramp-benchmark --data data/dataset --split test --model-dir models --n-envs 200 --out results/
+    ctramp-benchmark --data data/dataset --methods corridor nearest telea oracle --out results/
+    ctramp-benchmark --live-bag bags/live_run --out results/      # live section only (appended)
+
+Every method sees the same test-split triplets (``--samples-per-env`` per environment, picked with
+``--seed``); environments are the first ``--n-envs`` test seeds of the manifest in sorted order, and
+the run refuses test seeds that also appear in the train or val split. Metrics are averaged per
+environment first, then reported as mean and 95% bootstrap interval over environments. Nothing
+here is tuned: baseline parameters are the defaults in ``ctramp_inference.baselines``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional, Sequence
+
+import numpy as np
+
+from ctramp_inference import metrics as M
+from ctramp_inference.baselines import NON_LEARNED, OraclePredictor
+
+LEARNED_METHODS = ("vae", "vae_cl", "vae_traj_raster")
+NON_LEARNED_REFERENCES = ("corridor", "nearest", "telea")   # oracle is an upper bound, not a rival
+ALL_METHODS = LEARNED_METHODS + NON_LEARNED_REFERENCES + ("oracle",)
+
+
+@dataclass
+class Sample:
+    input_height: np.ndarray   # (C, C) float32, NaN unknown
+    target_height: np.ndarray
+    gt_height: np.ndarray
+    gt_obstacle: np.ndarray    # (C, C) bool
+    peer_traj: np.ndarray      # (L, 2) float32, valid points only
+    env_seed: int
+    rotation: int
+    t_s: float
+    shard: str
+    row: int
+
+
+@dataclass
+class Method:
+    name: str
+    status: str                # "ok" | "missing" | "error"
+    detail: str = ""
+    predictor: Any = None
+
+
+@dataclass
+class BenchmarkResult:
+    samples: list[Sample]
+    methods: dict[str, Method]
+    rows: list[dict[str, Any]] = field(default_factory=list)          # one per (method, sample)
+    curves: dict[str, list[M.Curve]] = field(default_factory=dict)
+    predictions: dict[str, list[Any]] = field(default_factory=dict)   # first n_panels samples
+
+
+def load_manifest(dataset_dir: Path) -> dict[str, Any]:
+    path = Path(dataset_dir) / "manifest.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"no manifest.json in {dataset_dir}")
+    return json.loads(path.read_text())
+
+
+def check_unseen(manifest: dict[str, Any], split: str) -> list[int]:
+    """Seeds of ``split``; ValueError when any of them is also in another split (leakage)."""
+    splits = manifest.get("splits", {})
+    if split not in splits:
+        raise ValueError(f"split {split!r} not in manifest (has {sorted(splits)})")
+    seeds = [int(s) for s in splits[split].get("seeds", [])]
+    for other, info in splits.items():
+        if other == split:
+            continue
+        shared = set(seeds) & {int(s) for s in info.get("seeds", [])}
+        if shared:
+            raise ValueError(f"{len(shared)} {split} seeds also in {other}: {sorted(shared)[:5]}...")
+    return seeds
+
+
+def select_samples(dataset_dir: Path, manifest: dict[str, Any], split: str, n_envs: int,
+                   samples_per_env: int, seed: int) -> list[Sample]:
+    """First ``n_envs`` environments (sorted seeds) of the split, ``samples_per_env`` rows each."""
+    shards = manifest["splits"][split].get("triplet_shards", [])
+    index: dict[int, list[tuple[str, int]]] = {}
+    for shard in shards:
+        with np.load(Path(dataset_dir) / shard) as f:
+            for row, s in enumerate(f["env_seed"]):
+                index.setdefault(int(s), []).append((shard, row))
+    rng = np.random.default_rng(seed)
+    chosen: dict[str, list[int]] = {}
+    for env in sorted(index)[:n_envs]:
+        rows = index[env]
+        pick = rng.choice(len(rows), size=min(samples_per_env, len(rows)), replace=False)
+        for k in sorted(pick):
+            chosen.setdefault(rows[k][0], []).append(rows[k][1])
+    samples: list[Sample] = []
+    for shard, rows in chosen.items():
+        with np.load(Path(dataset_dir) / shard) as f:
+            arrays = {k: f[k] for k in ("input_height", "target_height", "gt_height", "gt_obstacle",
+                                        "peer_traj", "peer_traj_len", "env_seed", "rotation", "t_s")}
+        for r in rows:
+            n = int(arrays["peer_traj_len"][r])
+            samples.append(Sample(
+                input_height=arrays["input_height"][r].astype(np.float32),
+                target_height=arrays["target_height"][r].astype(np.float32),
+                gt_height=arrays["gt_height"][r].astype(np.float32),
+                gt_obstacle=arrays["gt_obstacle"][r].astype(bool),
+                peer_traj=arrays["peer_traj"][r, :n].astype(np.float32),
+                env_seed=int(arrays["env_seed"][r]), rotation=int(arrays["rotation"][r]),
+                t_s=float(arrays["t_s"][r]), shard=shard, row=int(r)))
+    samples.sort(key=lambda s: (s.env_seed, s.shard, s.row))
+    return samples
+
+
+def build_methods(names: Sequence[str], model_dir: Optional[Path]) -> dict[str, Method]:
+    """Instantiate each method; learned ones whose weights are absent are marked ``missing``."""
+    out: dict[str, Method] = {}
+    for name in names:
+        if name in NON_LEARNED:
+            out[name] = Method(name, "ok", "non-learned", NON_LEARNED[name]())
+            continue
+        if name not in LEARNED_METHODS:
+            raise ValueError(f"unknown method {name!r}; choose from {', '.join(ALL_METHODS)}")
+        if model_dir is None:
+            out[name] = Method(name, "missing", "no --model-dir given")
+            continue
+        if not Path(model_dir).is_dir():
+            out[name] = Method(name, "missing", f"model directory {model_dir} does not exist")
+            continue
+        try:
+            from ctramp_inference.predictor import MapPredictor
+        except ModuleNotFoundError as exc:
+            out[name] = Method(name, "missing", f"ctramp_inference.predictor unavailable ({exc})")
+            continue
+        try:
+            out[name] = Method(name, "ok", str(model_dir), MapPredictor.load(model_dir, method=name))
+        except FileNotFoundError as exc:
+            out[name] = Method(name, "missing", f"weights not found: {exc}")
+        except Exception as exc:  # reported in the table, never silently dropped
+            out[name] = Method(name, "error", f"{type(exc).__name__}: {exc}")
+    return out
+
+
+def run(samples: Sequence[Sample], methods: dict[str, Method], size_m: float,
+        thresholds: np.ndarray = M.DEFAULT_THRESHOLDS, n_panels: int = 3) -> BenchmarkResult:
+    result = BenchmarkResult(list(samples), methods)
+    for name, method in methods.items():
+        if method.status != "ok":
+            continue
+        result.curves[name], result.predictions[name] = [], []
+        for k, s in enumerate(samples):
+            t0 = time.perf_counter()
+            if isinstance(method.predictor, OraclePredictor):
+                pred = method.predictor.predict(s.input_height, s.peer_traj,
+                                                target_height=s.target_height,
+                                                gt_height=s.gt_height, gt_obstacle=s.gt_obstacle)
+            else:
+                pred = method.predictor.predict(s.input_height, s.peer_traj)
+            ms = (time.perf_counter() - t0) * 1e3
+            res = size_m / s.input_height.shape[1]
+            m = M.compute_metrics(s.input_height, pred, s.gt_height, s.target_height,
+                                  s.gt_obstacle, resolution_m=res)
+            result.rows.append({"method": name, "env_seed": s.env_seed, "sample": k,
+                                "rotation": s.rotation, "t_s": s.t_s, **m.as_dict(),
+                                "predict_ms": ms})
+            result.curves[name].append(
+                M.accuracy_information_gain_curve(s.input_height, pred, s.gt_height, thresholds))
+            if k < n_panels:
+                result.predictions[name].append(pred)
+    return result
+
+
+def per_env(rows: Sequence[dict[str, Any]], method: str, metric: str) -> dict[int, float]:
+    """Per-environment mean of one metric (NaN samples ignored; NaN if all are NaN)."""
+    acc: dict[int, list[float]] = {}
+    for r in rows:
+        if r["method"] == method:
+            acc.setdefault(r["env_seed"], []).append(r[metric])
+    out = {}
+    for env, vals in acc.items():
+        v = np.asarray(vals, dtype=np.float64)
+        out[env] = float(v[np.isfinite(v)].mean()) if np.isfinite(v).any() else float("nan")
+    return out
+
+
+def summarize(result: BenchmarkResult, seed: int = 0) -> dict[str, dict[str, dict[str, float]]]:
+    """method -> metric -> {mean, lo, hi, n_envs} over environments (plus predict_ms median)."""
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for name in result.curves:
+        out[name] = {}
+        for metric in M.METRIC_NAMES:
+            mean, lo, hi, n = M.mean_ci(list(per_env(result.rows, name, metric).values()), seed=seed)
+            out[name][metric] = {"mean": mean, "lo": lo, "hi": hi, "n_envs": n}
+        ms = [r["predict_ms"] for r in result.rows if r["method"] == name]
+        out[name]["predict_ms"] = {"mean": float(np.median(ms)) if ms else float("nan"),
+                                   "lo": float("nan"), "hi": float("nan"), "n_envs": len(ms)}
+    return out
+
+
+def mean_curves(result: BenchmarkResult) -> dict[str, M.Curve]:
+    return {name: M.mean_curve(c) for name, c in result.curves.items() if c}
+
+
+def _paired(result: BenchmarkResult, a: str, b: str, metric: str, seed: int) -> dict[str, float]:
+    ea, eb = per_env(result.rows, a, metric), per_env(result.rows, b, metric)
+    diff = [ea[e] - eb[e] for e in ea if e in eb]
+    mean, lo, hi, n = M.mean_ci(diff, seed=seed)
+    return {"mean": mean, "lo": lo, "hi": hi, "n_envs": n}
+
+
+def target_check(result: BenchmarkResult, summary: dict[str, Any], no_worse_tol: float = 0.005,
+                 ig_ratio_required: float = 1.5, seed: int = 0) -> dict[str, Any]:
+    """The issue's target: VAE+CL information gain >= 1.5x the VAE's, accuracy and region precision
+    no worse (paired mean difference >= -tol), and its mean accuracy-information-gain curve on or
+    above every non-learned reference's at every information-gain level the reference reaches."""
+    check: dict[str, Any] = {"criteria": {}, "passed": False, "reason": ""}
+    missing = [m for m in ("vae", "vae_cl") if result.methods.get(m) is None
+               or result.methods[m].status != "ok"]
+    if missing:
+        check["reason"] = "not evaluable: " + ", ".join(
+            f"{m} {result.methods[m].status if m in result.methods else 'not run'}"
+            + (f" ({result.methods[m].detail})" if m in result.methods else "") for m in missing)
+        return check
+    ig_cl, ig_b = summary["vae_cl"]["information_gain"]["mean"], summary["vae"]["information_gain"]["mean"]
+    ratio = ig_cl / ig_b if ig_b > 0 else (float("inf") if ig_cl > 0 else float("nan"))
+    crit = check["criteria"]
+    crit["information_gain_ratio"] = {"value": ratio, "required": ig_ratio_required,
+                                      "passed": bool(ratio >= ig_ratio_required)}
+    for metric in ("accuracy", "region_precision"):
+        d = _paired(result, "vae_cl", "vae", metric, seed)
+        crit[f"{metric}_no_worse"] = {"diff": d, "tol": no_worse_tol,
+                                      "passed": bool(np.isfinite(d["mean"]) and d["mean"] >= -no_worse_tol)}
+    curves = mean_curves(result)
+    dom = {}
+    for ref in NON_LEARNED_REFERENCES:
+        if ref in curves:
+            dom[ref] = M.curve_dominates(curves["vae_cl"], curves[ref], tol=no_worse_tol)
+    crit["curve_above_references"] = {"per_reference": dom,
+                                      "passed": bool(dom) and all(dom.values())}
+    check["passed"] = all(c["passed"] for c in crit.values())
+    failed = [k for k, c in crit.items() if not c["passed"]]
+    check["reason"] = "all criteria met" if check["passed"] else "failed: " + ", ".join(failed)
+    return check
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="ctramp-benchmark", description=__doc__.split("\n")[0])
+    p.add_argument("--data", type=Path, help="dataset directory with manifest.json")
+    p.add_argument("--split", default="test")
+    p.add_argument("--model-dir", type=Path, default=None)
+    p.add_argument("--n-envs", type=int, default=200)
+    p.add_argument("--samples-per-env", type=int, default=1)
+    p.add_argument("--methods", nargs="+", default=list(ALL_METHODS), choices=ALL_METHODS)
+    p.add_argument("--out", type=Path, default=Path("results"))
+    p.add_argument("--seed", type=int, default=0, help="sample choice and bootstrap seed")
+    p.add_argument("--n-panels", type=int, default=3, help="sample panels to draw")
+    p.add_argument("--no-worse-tol", type=float, default=0.005,
+                   help="tolerance of the 'no worse' target criteria (absolute, metric units)")
+    p.add_argument("--live-bag", type=Path, default=None,
+                   help="recorded live run: append per-robot metrics over time to the report")
+    return p
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = _parser().parse_args(argv)
+    argv_list = list(sys.argv[1:] if argv is None else argv)
+    command = "ctramp-benchmark " + " ".join(shlex.quote(a) for a in argv_list)
+    if args.data is None and args.live_bag is None:
+        print("ctramp-benchmark: give --data and/or --live-bag", file=sys.stderr)
+        return 2
+    for name, v in (("--n-envs", args.n_envs), ("--samples-per-env", args.samples_per_env)):
+        if v < 1:
+            print(f"ctramp-benchmark: {name} must be >= 1 (got {v})", file=sys.stderr)
+            return 2
+    from ctramp_inference.evaluation import report
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.data is not None:
+        try:
+            manifest = load_manifest(args.data)
+            split_seeds = check_unseen(manifest, args.split)
+            samples = select_samples(args.data, manifest, args.split, args.n_envs,
+                                     args.samples_per_env, args.seed)
+        except (FileNotFoundError, ValueError, KeyError) as exc:
+            print(f"ctramp-benchmark: {exc}", file=sys.stderr)
+            return 1
+        if not samples:
+            print(f"ctramp-benchmark: no {args.split} triplets in {args.data}", file=sys.stderr)
+            return 1
+        methods = build_methods(args.methods, args.model_dir)
+        for m in methods.values():
+            print(f"{m.name:16s} {m.status:8s} {m.detail}")
+        result = run(samples, methods, float(manifest.get("size_m", 30.0)), n_panels=args.n_panels)
+        summary = summarize(result, seed=args.seed)
+        check = target_check(result, summary, args.no_worse_tol, seed=args.seed)
+        report.write_offline_report(args.out, result, summary, mean_curves(result), check,
+                                    command=command, dataset=str(args.data), split=args.split,
+                                    split_seeds=split_seeds, manifest=manifest,
+                                    size_m=float(manifest.get("size_m", 30.0)))
+        print(f"target check: {'PASS' if check['passed'] else 'FAIL'} ({check['reason']})")
+    if args.live_bag is not None:
+        from ctramp_inference.evaluation import live
+        try:
+            series = live.live_metrics(live.read_live_bag(args.live_bag))
+        except (FileNotFoundError, ValueError) as exc:
+            print(f"ctramp-benchmark: live bag {args.live_bag}: {exc}", file=sys.stderr)
+            return 1
+        live.write_live_section(args.out, series, bag=str(args.live_bag), command=command)
+    print(f"report: {args.out / 'benchmark.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,245 @@
+"""Benchmark report: markdown tables, JSON/CSV metrics and PNG plots (matplotlib Agg)."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ctramp_inference import metrics as M  # noqa: E402
+
+REPORT_NAME = "benchmark.md"
+LIVE_BEGIN, LIVE_END = "<!-- live:begin -->", "<!-- live:end -->"
+METRIC_LABELS = {
+    "information_gain": "info gain I", "accuracy": "accuracy A", "accuracy_predicted": "A (pred. cells)",
+    "obstacle_iou": "obst. IoU", "obstacle_precision": "obst. prec.", "obstacle_recall": "obst. rec.",
+    "terrain_mae_m": "terrain MAE [m]", "region_precision": "region prec.",
+    "region_recall": "region rec.", "predict_ms": "predict [ms] (median)",
+}
+DEFINITIONS = """\
+Definitions (ctramp_inference.metrics): H_N = cells known in the observer's input, predicted cells =
+input unknown and filled by the method, P_N = H_N + predicted, E_N = all cells.
+Information gain I = (P_N - H_N) / E_N. Accuracy A = 1 - sum over the P_N known cells of
+clip(|P_i - E_i| / R, 0, 1) / P_N, R = the ground truth's height range (max - min), so A is in
+[0, 1]; "A (pred. cells)" is the same over predicted cells only. Obstacles: obstacle_prob >= 0.5
+(or > 0.6 m above the local ground for methods without one) vs the dataset's gt_obstacle, over
+predicted cells. Terrain MAE over predicted cells that are not GT obstacles. Region precision =
+share of predicted cells inside what the peer observed (target known & input unknown); region
+recall = share of that region predicted. The thesis's I and A reward filling everything: a nearest
+fill of every unknown cell gains more information than the oracle (peer-observed cells filled with
+ground truth) at high A, because most cells are gentle terrain; read all columns together.
+Curves: predicted cells kept only where confidence >= tau, tau in 0..1 (21 steps), averaged over
+samples; "curve above" = the best accuracy at information gain >= g is at least the reference's
+(minus the tolerance) for every g the reference reaches."""
+
+
+def _fmt(v: float, digits: int = 3) -> str:
+    return "n/a" if v is None or not math.isfinite(v) else f"{v:.{digits}f}"
+
+
+def _cell(stat: dict[str, float], n_envs: int = 0) -> str:
+    """``mean [lo, hi]``; ``(n=k)`` when only k < n_envs environments had the metric defined."""
+    if not math.isfinite(stat["mean"]):
+        return "n/a"
+    note = f" (n={stat['n_envs']})" if 0 < stat["n_envs"] < n_envs else ""
+    if not (math.isfinite(stat["lo"]) and math.isfinite(stat["hi"])):
+        return _fmt(stat["mean"]) + note
+    return f"{_fmt(stat['mean'])} [{_fmt(stat['lo'])}, {_fmt(stat['hi'])}]{note}"
+
+
+def summary_table(summary: dict[str, Any], methods: dict[str, Any], n_envs: int = 0) -> str:
+    cols = list(M.METRIC_NAMES) + ["predict_ms"]
+    lines = ["| method | status | " + " | ".join(METRIC_LABELS[c] for c in cols) + " |",
+             "|---|---|" + "---|" * len(cols)]
+    for name, m in methods.items():
+        if m.status == "ok" and name in summary:
+            vals = [_cell(summary[name][c], n_envs if c != "predict_ms" else 0) for c in cols]
+        else:
+            vals = ["-"] * len(cols)
+        lines.append(f"| {name} | {m.status} | " + " | ".join(vals) + " |")
+    return "\n".join(lines)
+
+
+def target_section(check: dict[str, Any]) -> str:
+    verdict = "PASS" if check["passed"] else "FAIL"
+    out = [f"**Target check: {verdict}** - VAE+CL information gain >= 1.5x the baseline VAE's with "
+           "accuracy no worse, region precision no worse, and an accuracy-information-gain curve "
+           f"above every non-learned reference. ({check['reason']})", ""]
+    crit = check.get("criteria", {})
+    if "information_gain_ratio" in crit:
+        c = crit["information_gain_ratio"]
+        out.append(f"- information gain ratio VAE+CL / VAE = {_fmt(c['value'], 2)} "
+                   f"(required >= {c['required']}): {'pass' if c['passed'] else 'FAIL'}")
+    for metric in ("accuracy", "region_precision"):
+        key = f"{metric}_no_worse"
+        if key in crit:
+            c, d = crit[key], crit[key]["diff"]
+            out.append(f"- {metric} VAE+CL - VAE (paired over {d['n_envs']} envs) = "
+                       f"{_fmt(d['mean'], 4)} [{_fmt(d['lo'], 4)}, {_fmt(d['hi'], 4)}], "
+                       f"needs >= -{c['tol']}: {'pass' if c['passed'] else 'FAIL'}")
+    if "curve_above_references" in crit:
+        per = crit["curve_above_references"]["per_reference"]
+        out.append("- curve above " + ", ".join(
+            f"{r}: {'yes' if ok else 'NO'}" for r, ok in per.items()))
+    return "\n".join(out)
+
+
+def plot_per_env(path: Path, rows: Sequence[dict[str, Any]], methods: Sequence[str]) -> None:
+    """Figure 5.3 style: per-environment information gain (top) and accuracy (bottom)."""
+    from ctramp_inference.evaluation.benchmark import per_env
+    fig, axes = plt.subplots(2, 1, figsize=(11, 6), sharex=True)
+    for name in methods:
+        for ax, metric in zip(axes, ("information_gain", "accuracy")):
+            env = per_env(rows, name, metric)
+            seeds = sorted(env)
+            ax.plot(range(len(seeds)), [env[s] for s in seeds], lw=1, label=name)
+    axes[0].set_ylabel("information gain")
+    axes[1].set_ylabel("accuracy")
+    axes[1].set_xlabel("test environment (sorted seed)")
+    axes[0].legend(ncol=4, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_curves(path: Path, curves: dict[str, M.Curve]) -> None:
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    for name, c in curves.items():
+        ax.plot(c.information_gain, c.accuracy_predicted, marker=".", label=name)
+    ax.set_xlabel("information gain (cells kept with confidence >= tau)")
+    ax.set_ylabel("accuracy over predicted cells")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_panels(path: Path, samples: Sequence[Any], predictions: dict[str, list[Any]],
+                size_m: float) -> None:
+    """Per sample: input with the peer trajectory, target, ground truth, each method's height."""
+    n = min([len(samples)] + [len(v) for v in predictions.values()])
+    if n == 0:
+        return
+    cols = 3 + len(predictions)
+    fig, axes = plt.subplots(n, cols, figsize=(2.3 * cols, 2.4 * n), squeeze=False)
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.75")
+    ext = (0.0, size_m, 0.0, size_m)
+    for r in range(n):
+        s = samples[r]
+        lo, hi = float(np.nanmin(s.gt_height)), float(np.nanmax(s.gt_height))
+        images = [("input + peer traj", s.input_height), ("target", s.target_height),
+                  ("ground truth", s.gt_height)] + [(k, v[r].height) for k, v in predictions.items()]
+        for c, (title, img) in enumerate(images):
+            ax = axes[r, c]
+            ax.imshow(img, origin="lower", extent=ext, cmap=cmap, vmin=lo, vmax=hi,
+                      interpolation="nearest")
+            if c == 0 and len(s.peer_traj):
+                ax.plot(s.peer_traj[:, 0], s.peer_traj[:, 1], "r-", lw=1)
+            ax.set_title(f"{title}" + (f"\nenv {s.env_seed}" if c == 0 else ""), fontsize=8)
+            ax.set_xticks([])
+            ax.set_yticks([])
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, (np.floating, np.integer, np.bool_)):
+        return _jsonable(v.item())
+    return v
+
+
+def write_offline_report(out: Path, result: Any, summary: dict[str, Any],
+                         curves: dict[str, M.Curve], check: dict[str, Any], *, command: str,
+                         dataset: str, split: str, split_seeds: Sequence[int],
+                         manifest: dict[str, Any], size_m: float) -> Path:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ok = [n for n, m in result.methods.items() if m.status == "ok"]
+    envs = sorted({s.env_seed for s in result.samples})
+    plot_per_env(out / "per_env_info_gain_accuracy.png", result.rows, ok)
+    plot_curves(out / "accuracy_vs_information_gain.png", curves)
+    plot_panels(out / "sample_panels.png", result.samples, result.predictions, size_m)
+    i_max = max([float(np.nanmax(c.information_gain, initial=0.0)) for c in curves.values()] + [0.0])
+    aucs = {n: M.curve_auc(c, i_max) for n, c in curves.items()}
+
+    with open(out / "metrics.csv", "w", newline="") as f:
+        if result.rows:
+            w = csv.DictWriter(f, fieldnames=list(result.rows[0]))
+            w.writeheader()
+            w.writerows(result.rows)
+    payload = {
+        "command": command, "dataset": dataset, "split": split,
+        "generator_version": manifest.get("generator_version"),
+        "n_envs": len(envs), "n_samples": len(result.samples), "env_seeds": envs,
+        "methods": {n: {"status": m.status, "detail": m.detail} for n, m in result.methods.items()},
+        "summary": summary, "target_check": check, "curve_auc": aucs,
+        "curves": {n: {"thresholds": c.thresholds, "information_gain": c.information_gain,
+                       "accuracy": c.accuracy, "accuracy_predicted": c.accuracy_predicted}
+                   for n, c in curves.items()},
+        "rows": result.rows,
+    }
+    (out / "metrics.json").write_text(json.dumps(_jsonable(payload), indent=1))
+
+    seeds_note = (f"{len(envs)} environments (seeds {envs[0]}..{envs[-1]}) of the {len(split_seeds)} "
+                  f"{split}-split seeds in the manifest, none shared with another split"
+                  if envs else "no environments")
+    missing = [f"{n} ({m.status}: {m.detail})" for n, m in result.methods.items() if m.status != "ok"]
+    md = [
+        "# CTrAMP map-completion benchmark", "",
+        f"Reproduce: `{command}`", "",
+        f"Dataset `{dataset}`, split `{split}`: {seeds_note}; {len(result.samples)} samples "
+        f"(triplets); intervals are 95% bootstrap over environments (per-environment means first).",
+        "",
+        target_section(check), "",
+        "## Results", "",
+        summary_table(summary, result.methods, len(envs)), "",
+    ]
+    if missing:
+        md += ["Not evaluated (reported, not skipped): " + "; ".join(missing), ""]
+    md += ["Area under the accuracy-information-gain envelope over I in [0, "
+           f"{_fmt(i_max)}]: " + ", ".join(f"{n} {_fmt(a)}" for n, a in aucs.items()), "",
+           "## Plots", "",
+           "Per-environment information gain and accuracy (cf. thesis Figure 5.3):", "",
+           "![per environment](per_env_info_gain_accuracy.png)", "",
+           "Accuracy vs information gain over the confidence threshold:", "",
+           "![curves](accuracy_vs_information_gain.png)", "",
+           "Sample panels (grey = unknown; red = peer trajectory):", "",
+           "![samples](sample_panels.png)", "",
+           "## Definitions", "", DEFINITIONS, "",
+           "Files: metrics.json (summary, curves, per-sample rows), metrics.csv (per-sample rows).", ""]
+    path = out / REPORT_NAME
+    old = path.read_text() if path.is_file() else ""
+    live = old[old.index(LIVE_BEGIN):] if LIVE_BEGIN in old else ""
+    path.write_text("\n".join(md) + ("\n" + live if live else ""))
+    return path
+
+
+def upsert_live_section(out: Path, section_md: str) -> Path:
+    """Put ``section_md`` between the live markers of benchmark.md (replacing an older one)."""
+    path = Path(out) / REPORT_NAME
+    text = path.read_text() if path.is_file() else "# CTrAMP map-completion benchmark\n"
+    block = f"{LIVE_BEGIN}\n{section_md.rstrip()}\n{LIVE_END}\n"
+    if LIVE_BEGIN in text and LIVE_END in text:
+        a, b = text.index(LIVE_BEGIN), text.index(LIVE_END) + len(LIVE_END)
+        text = text[:a] + block.rstrip("\n") + text[b:]
+    else:
+        text = text.rstrip("\n") + "\n\n" + block
+    path.write_text(text)
+    return path

@@ -1,0 +1,174 @@
+"""Ensemble VAE map completion (thesis 4.4.2) and its losses and post-processing.
+
+Two SkipVAEs see the observer's partial map:
+- VAE1 (obstacle VAE) predicts two logit channels: obstacle (weighted BCE, w = 3 obstacle,
+  1 free) and *predicted region* — which unknown cells the peer's observations would make known
+  (BCE over all unknown cells). The region head is what tells the predictor WHERE to fill.
+- VAE2 (terrain VAE) predicts the terrain height (MSE over the target region's non-obstacle
+  cells, in units of HEIGHT_SCALE_M), i.e. the ground beneath obstacles.
+
+Methods (``EnsembleConfig.method``):
+- ``vae``: baseline, no trajectory (it can only guess where the peer went).
+- ``vae_cl``: the CTrAMP trajectory embedding (L2-normalised; frozen by default,
+  ``finetune_trajectory`` to train it) is broadcast over both latents and concatenated.
+- ``vae_traj_raster``: the rasterized peer trajectory is a third input channel.
+
+Losses use the target region R = unknown in input_height & known in target_height (obstacle,
+terrain), and all unknown input cells (region head).
+
+Post-processing (numpy + OpenCV, ``combine_prediction``): obstacle probabilities are thresholded,
+cleaned with cv2.findContours (blobs under ``min_blob_area_m2`` dropped, the rest filled); cells
+with region probability > ``region_threshold`` are filled: terrain, or terrain +
+``obstacle_height_m`` on obstacle cells. Observed cells are always the input's.
+Confidence: 1 for observed cells; region_prob * max(p_obs, 1 - p_obs) for filled cells; 0 else.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import cv2
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from ctramp_inference.models.inputs import HEIGHT_SCALE_M
+from ctramp_inference.models.trajectory_encoder import TrajectoryEncoder, TrajectoryEncoderConfig
+from ctramp_inference.models.vae import SkipVAE, VAEConfig, kl_divergence
+
+METHODS = ("vae", "vae_cl", "vae_traj_raster")
+
+
+@dataclass
+class EnsembleConfig:
+    method: str = "vae_cl"
+    map_cells: int = 128
+    size_m: float = 30.0
+    widths: list[int] = field(default_factory=lambda: [16, 32, 64])
+    latent_channels: int = 64
+    latent_coords: bool = True
+    kl_weight: float = 0.0
+    obstacle_weight: float = 3.0
+    region_weight: float = 1.0
+    terrain_weight: float = 1.0
+    obstacle_height_m: float = 0.7
+    obstacle_threshold: float = 0.5
+    region_threshold: float = 0.5
+    min_blob_area_m2: float = 0.3
+    observed_obstacle_threshold_m: float = 0.5
+    finetune_trajectory: bool = False
+    trajectory: TrajectoryEncoderConfig | None = None
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if isinstance(self.trajectory, dict):
+            self.trajectory = TrajectoryEncoderConfig(**self.trajectory)
+        if self.method == "vae_cl" and self.trajectory is None:
+            raise ValueError("method 'vae_cl' needs a trajectory encoder config")
+        if self.method != "vae_cl":
+            self.trajectory = None
+
+    @property
+    def in_channels(self) -> int:
+        return 3 if self.method == "vae_traj_raster" else 2
+
+    @property
+    def cond_dim(self) -> int:
+        return self.trajectory.embed_dim if self.method == "vae_cl" else 0
+
+    def vae_config(self, out_channels: int) -> VAEConfig:
+        return VAEConfig(in_channels=self.in_channels, out_channels=out_channels, widths=list(self.widths),
+                         latent_channels=self.latent_channels, cond_dim=self.cond_dim,
+                         latent_coords=self.latent_coords)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class MapCompletionEnsemble(nn.Module):
+    def __init__(self, cfg: EnsembleConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.obstacle_vae = SkipVAE(cfg.vae_config(out_channels=2))  # obstacle, region logits
+        self.terrain_vae = SkipVAE(cfg.vae_config(out_channels=1))  # terrain / HEIGHT_SCALE_M
+        self.trajectory_encoder = TrajectoryEncoder(cfg.trajectory) if cfg.method == "vae_cl" else None
+        if self.trajectory_encoder is not None and not cfg.finetune_trajectory:
+            self.trajectory_encoder.requires_grad_(False)
+
+    def train(self, mode: bool = True) -> "MapCompletionEnsemble":
+        super().train(mode)
+        if self.trajectory_encoder is not None and not self.cfg.finetune_trajectory:
+            self.trajectory_encoder.eval()  # frozen: no dropout, fixed embedding
+        return self
+
+    def trajectory_embedding(self, tokens: torch.Tensor, attention_mask: torch.Tensor) -> torch.Tensor:
+        with torch.set_grad_enabled(self.cfg.finetune_trajectory and torch.is_grad_enabled()):
+            return F.normalize(self.trajectory_encoder(tokens, attention_mask).float(), dim=-1)  # (B, E)
+
+    def forward(self, x: torch.Tensor, tokens: torch.Tensor | None = None,
+                attention_mask: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """x (B, in_channels, S, S) -> dict of (B, S, S) obstacle_logit, region_logit, terrain + latents."""
+        cond = None
+        if self.trajectory_encoder is not None:
+            if tokens is None or attention_mask is None:
+                raise ValueError("method 'vae_cl' needs trajectory tokens and attention mask")
+            cond = self.trajectory_embedding(tokens, attention_mask)
+        obs, mu1, lv1 = self.obstacle_vae(x, cond)
+        ter, mu2, lv2 = self.terrain_vae(x, cond)
+        return {"obstacle_logit": obs[:, 0].float(), "region_logit": obs[:, 1].float(),
+                "terrain": ter[:, 0].float(), "mu": (mu1, mu2), "logvar": (lv1, lv2)}
+
+
+def ensemble_loss(out: dict, input_height: torch.Tensor, target_height: torch.Tensor,
+                  gt_obstacle: torch.Tensor, cfg: EnsembleConfig) -> tuple[torch.Tensor, dict[str, float]]:
+    """Total loss and its parts. Heights (B, S, S) [m] NaN unknown; gt_obstacle (B, S, S) {0, 1}."""
+    unknown = ~torch.isfinite(input_height)
+    target_known = torch.isfinite(target_height)
+    region = unknown & target_known  # (B, S, S) cells the peer revealed
+    obstacle = gt_obstacle.float()
+    w = torch.where(obstacle > 0.5, cfg.obstacle_weight, 1.0) * region.float()
+    bce = F.binary_cross_entropy_with_logits(out["obstacle_logit"], obstacle, reduction="none")
+    obstacle_loss = (w * bce).sum() / w.sum().clamp_min(1.0)
+    terrain_cells = (region & (obstacle < 0.5)).float()
+    target_scaled = torch.nan_to_num(target_height.float(), nan=0.0) / HEIGHT_SCALE_M
+    sq = (out["terrain"] - target_scaled).pow(2)
+    terrain_loss = (sq * terrain_cells).sum() / terrain_cells.sum().clamp_min(1.0)
+    region_bce = F.binary_cross_entropy_with_logits(out["region_logit"], target_known.float(), reduction="none")
+    region_loss = (region_bce * unknown.float()).sum() / unknown.float().sum().clamp_min(1.0)
+    kl = sum(kl_divergence(m, lv) for m, lv in zip(out["mu"], out["logvar"]))
+    total = (obstacle_loss + cfg.terrain_weight * terrain_loss + cfg.region_weight * region_loss
+             + cfg.kl_weight * kl)
+    parts = {"obstacle_wbce": float(obstacle_loss.detach()), "terrain_mse": float(terrain_loss.detach()),
+             "region_bce": float(region_loss.detach()), "kl": float(kl.detach())}
+    return total, parts
+
+
+def clean_obstacles(obstacle_prob: np.ndarray, candidate: np.ndarray, threshold: float,
+                    min_area_cells: float) -> np.ndarray:
+    """Threshold, then keep filled external contours of at least min_area_cells (OpenCV)."""
+    binary = ((obstacle_prob > threshold) & candidate).astype(np.uint8)
+    contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    cleaned = np.zeros_like(binary)
+    keep = [c for c in contours if max(cv2.contourArea(c), float(len(c))) >= min_area_cells]
+    if keep:
+        cv2.drawContours(cleaned, keep, -1, color=1, thickness=cv2.FILLED)
+    return cleaned.astype(bool) & candidate
+
+
+def combine_prediction(height_m: np.ndarray, obstacle_prob: np.ndarray, region_prob: np.ndarray,
+                       terrain_m: np.ndarray, cfg: EnsembleConfig, region_threshold: float | None = None
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """All (C, C) at the output resolution -> (height, obstacle_prob, confidence, predicted_mask)."""
+    thr = cfg.region_threshold if region_threshold is None else region_threshold
+    known = np.isfinite(height_m)
+    predicted = ~known & (region_prob > thr)
+    res_m = cfg.size_m / height_m.shape[0]
+    obstacles = clean_obstacles(obstacle_prob, ~known, cfg.obstacle_threshold, cfg.min_blob_area_m2 / res_m ** 2)
+    filled = terrain_m + np.where(obstacles, cfg.obstacle_height_m, 0.0)
+    out_height = np.where(known, height_m, np.where(predicted, filled, np.nan)).astype(np.float32)
+    observed_obstacle = np.nan_to_num(height_m, nan=0.0) > cfg.observed_obstacle_threshold_m
+    out_obstacle = np.where(known, observed_obstacle.astype(np.float32), obstacle_prob).astype(np.float32)
+    certainty = np.maximum(obstacle_prob, 1.0 - obstacle_prob)
+    confidence = np.where(known, 1.0, np.where(predicted, region_prob * certainty, 0.0)).astype(np.float32)
+    return out_height, out_obstacle, np.clip(confidence, 0.0, 1.0), predicted

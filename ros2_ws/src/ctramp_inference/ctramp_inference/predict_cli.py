@@ -1,0 +1,97 @@
+"""``ctramp-predict``: complete one heightmap from a peer trajectory with a trained model.
+
+    ctramp-predict --heightmap H.npy --trajectory T.csv --out P.npy [--png P.png]
+                   [--model-dir models] [--method vae_cl] [--region-threshold 0.5]
+
+Formats:
+- ``H.npy``: (C, C) float heights [m] in the A[j, i] layout (row j = y, column i = x, row 0 at
+  y = 0), NaN = unknown; any C (resampled to the model's size and back).
+- ``T.csv``: header ``x,y`` then one point per line, metres in the map frame (origin at the map
+  corner); may be empty after the header (method ``vae`` ignores it).
+- ``P.npy``: (C, C) float32 predicted heightmap [m]: observed cells kept, predicted cells filled,
+  NaN elsewhere. ``P.confidence.npy`` beside it: (C, C) float32 confidence in [0, 1].
+- ``P.png`` (optional): input, prediction and confidence side by side.
+``--model-dir`` holds <method>/ensemble.json + weights (ctramp_inference.models.bundle).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ctramp_inference.models.ensemble import METHODS
+from ctramp_inference.models.serialization import ModelLoadError
+from ctramp_inference.predictor import MapPredictor, Prediction
+
+
+def read_trajectory_csv(path: str | Path) -> np.ndarray:
+    """CSV with header x,y [m] -> (N, 2) float64."""
+    path = Path(path)
+    with path.open(newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows or [c.strip().lower() for c in rows[0][:2]] != ["x", "y"]:
+        raise ValueError(f"{path}: the first line must be the header 'x,y'")
+    pts = []
+    for n, row in enumerate(rows[1:], start=2):
+        if not row or not "".join(row).strip():
+            continue
+        try:
+            pts.append((float(row[0]), float(row[1])))
+        except (ValueError, IndexError) as exc:
+            raise ValueError(f"{path}:{n}: expected two numbers x,y, got {row!r}") from exc
+    return np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+
+
+def save_png(path: str | Path, height: np.ndarray, pred: Prediction, traj: np.ndarray, size_m: float) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 3, figsize=(12, 4))
+    extent = (0, size_m, 0, size_m)
+    for ax, img, title, cmap, vmax in ((axes[0], height, "input [m]", "terrain", 1.0),
+                                       (axes[1], pred.height, "prediction [m]", "terrain", 1.0),
+                                       (axes[2], pred.confidence, "confidence", "viridis", 1.0)):
+        im = ax.imshow(img, origin="lower", extent=extent, cmap=cmap, vmin=0.0, vmax=vmax)
+        if traj.size:
+            ax.plot(traj[:, 0], traj[:, 1], "r-", lw=1)
+        ax.set_title(title)
+        fig.colorbar(im, ax=ax, fraction=0.046)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="ctramp-predict", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--heightmap", required=True)
+    ap.add_argument("--trajectory", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--png", default=None)
+    ap.add_argument("--model-dir", default="models")
+    ap.add_argument("--method", default="vae_cl", choices=METHODS)
+    ap.add_argument("--region-threshold", type=float, default=None)
+    args = ap.parse_args(argv)
+    try:
+        height = np.load(args.heightmap, allow_pickle=False).astype(np.float32)
+        traj = read_trajectory_csv(args.trajectory)
+        predictor = MapPredictor.load(args.model_dir, args.method)
+        pred = predictor.predict(height, traj, region_threshold=args.region_threshold)
+    except (OSError, ValueError, ModelLoadError) as exc:
+        print(f"ctramp-predict: error: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.save(out, pred.height)
+    np.save(out.with_suffix(".confidence.npy"), pred.confidence)
+    if args.png:
+        save_png(args.png, height, pred, traj, predictor.cfg.size_m)
+    print(f"ctramp-predict: {int(pred.predicted_mask.sum())} cells predicted ({args.method}); wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,91 @@
+"""Map predictor: a trained ensemble behind the API of docs/dataset_format.md.
+
+    predictor = MapPredictor.load("runs/cpu/models", method="vae_cl")   # or "vae", "vae_traj_raster"
+    pred = predictor.predict(height, peer_traj_xy)   # height (C, C) float32 [m] NaN unknown, any C
+    pred.height, pred.obstacle_prob, pred.confidence, pred.predicted_mask   # all (C, C)
+
+The input is resampled to the model's map size (mean over known cells when shrinking, nearest when
+growing; masks nearest), outputs are resampled back (bilinear) and post-processed at the input's
+resolution, so observed cells are exactly the input's. NaN never reaches a network: heights go
+through nan_to_num and a known-mask channel. The peer trajectory is (N, 2) x, y [m] in the map
+frame (NaN rows ignored; ``None`` or empty allowed — then ``vae_cl``/``vae_traj_raster`` see an
+empty trajectory). Model directory layout: see ctramp_inference.models.bundle.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ctramp_inference.models.bundle import load_ensemble
+from ctramp_inference.models.ensemble import MapCompletionEnsemble, combine_prediction
+from ctramp_inference.models.inputs import (HEIGHT_SCALE_M, map_channels, rasterize_trajectory, resample_field,
+                                            resample_height)
+from ctramp_inference.models.serialization import ModelLoadError
+from ctramp_inference.tokenizer import tokenize
+
+__all__ = ["MapPredictor", "Prediction", "ModelLoadError"]
+
+
+@dataclass
+class Prediction:
+    height: np.ndarray          # (C, C) float32 [m]: observed kept, predicted filled, NaN elsewhere
+    obstacle_prob: np.ndarray   # (C, C) float32: network probability on unknown cells, 0/1 observed
+    confidence: np.ndarray      # (C, C) float32 in [0, 1]: 1 observed, 0 not predicted
+    predicted_mask: np.ndarray  # (C, C) bool: cells this prediction filled
+
+
+class MapPredictor:
+    def __init__(self, model: MapCompletionEnsemble, device: str | torch.device = "cpu") -> None:
+        self.device = torch.device(device)
+        self.model = model.to(self.device).eval()
+        self.cfg = model.cfg
+        self.region_threshold = self.cfg.region_threshold
+
+    @classmethod
+    def load(cls, model_dir: str | Path, method: str = "vae_cl", device: str | torch.device = "cpu"
+             ) -> "MapPredictor":
+        """Rebuild the ensemble from <model_dir>/<method>/ (raises ModelLoadError naming the file)."""
+        return cls(load_ensemble(model_dir, method), device)
+
+    @property
+    def method(self) -> str:
+        return self.cfg.method
+
+    def _inputs(self, height_s: np.ndarray, traj: np.ndarray) -> tuple[torch.Tensor, dict]:
+        x = map_channels(torch.from_numpy(height_s)[None])  # (1, 2, S, S), finite
+        if self.method == "vae_traj_raster":
+            raster = rasterize_trajectory(traj, self.cfg.map_cells, self.cfg.size_m)
+            x = torch.cat([x, torch.from_numpy(raster)[None, None]], dim=1)  # (1, 3, S, S)
+        kwargs = {}
+        if self.method == "vae_cl":
+            tokens, mask = tokenize(traj, self.cfg.size_m)
+            kwargs = {"tokens": torch.from_numpy(tokens)[None].to(self.device),
+                      "attention_mask": torch.from_numpy(mask)[None].to(self.device)}
+        return x.to(self.device), kwargs
+
+    @torch.no_grad()
+    def predict(self, height: np.ndarray, peer_traj_xy: np.ndarray | None = None,
+                region_threshold: float | None = None) -> Prediction:
+        height = np.asarray(height, dtype=np.float32)
+        if height.ndim != 2 or height.shape[0] != height.shape[1] or height.shape[0] < 2:
+            raise ValueError(f"height must be a square (C, C) array, got shape {height.shape}")
+        traj = np.zeros((0, 2)) if peer_traj_xy is None else np.asarray(peer_traj_xy, dtype=np.float64)
+        if traj.size and (traj.ndim != 2 or traj.shape[1] != 2):
+            raise ValueError(f"peer_traj_xy must be (N, 2) x, y [m], got shape {traj.shape}")
+        traj = traj.reshape(-1, 2)
+        cells_in = height.shape[0]
+        height_s = resample_height(height, self.cfg.map_cells)
+        x, kwargs = self._inputs(height_s, traj)
+        out = self.model(x, **kwargs)
+        obstacle_prob = torch.sigmoid(out["obstacle_logit"][0]).cpu().numpy()
+        region_prob = torch.sigmoid(out["region_logit"][0]).cpu().numpy()
+        terrain_m = out["terrain"][0].cpu().numpy() * HEIGHT_SCALE_M
+        obstacle_prob = np.clip(resample_field(obstacle_prob, cells_in), 0.0, 1.0)
+        region_prob = np.clip(resample_field(region_prob, cells_in), 0.0, 1.0)
+        terrain_m = resample_field(terrain_m, cells_in)
+        thr = self.region_threshold if region_threshold is None else region_threshold
+        h, obs, conf, mask = combine_prediction(height, obstacle_prob, region_prob, terrain_m, self.cfg, thr)
+        return Prediction(height=h, obstacle_prob=obs, confidence=conf, predicted_mask=mask)

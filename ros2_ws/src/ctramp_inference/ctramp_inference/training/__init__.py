@@ -1,0 +1,1 @@
+"""Training for CTrAMP and the map-completion VAEs (imports the model library, never the reverse)."""

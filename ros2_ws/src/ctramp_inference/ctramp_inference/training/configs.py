@@ -1,0 +1,113 @@
+"""Training presets as dataclasses mirrored by config/<name>.yaml (unknown keys are an error).
+
+``cpu``: 128x128 maps, ResNet-18 (base width 32), 4-layer d_model-128 trajectory encoder,
+half-width VAEs (16/32/64), dropout 0 — trains every stage on two CPU cores in about 90 min.
+``thesis``: 256x256, ResNet-50, DistilBERT-sized encoder (6 layers, d_model 768, 12 heads),
+CL lr 1e-6, weight decay 1e-3, batch 16, dropout 0.3, 50 epochs; VAE 32/64/128, latent 64
+(thesis 4.2.2, 4.3.2) — for a GPU.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import yaml
+
+from ctramp_inference.models.map_encoder import MapEncoderConfig
+from ctramp_inference.models.trajectory_encoder import TrajectoryEncoderConfig
+
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
+PRESETS = ("cpu", "thesis")
+
+
+@dataclass
+class StageTrainConfig:
+    batch_size: int = 32
+    lr: float = 1e-3
+    weight_decay: float = 0.0
+    epochs: int = 10
+    max_minutes: float = 15.0
+    warmup_steps: int = 0
+    grad_clip: float = 1.0
+
+
+@dataclass
+class EnsembleSettings:
+    """EnsembleConfig fields shared by the three methods (method/trajectory are set per stage)."""
+    widths: list[int] = field(default_factory=lambda: [16, 32, 64])
+    latent_channels: int = 64
+    latent_coords: bool = True
+    kl_weight: float = 0.0
+    obstacle_weight: float = 3.0
+    region_weight: float = 1.0
+    terrain_weight: float = 1.0
+    obstacle_height_m: float = 0.7
+    obstacle_threshold: float = 0.5
+    region_threshold: float = 0.5
+    min_blob_area_m2: float = 0.3
+    observed_obstacle_threshold_m: float = 0.5
+    finetune_trajectory: bool = False
+
+
+@dataclass
+class PresetConfig:
+    name: str = "cpu"
+    map_cells: int = 128
+    size_m: float = 30.0
+    seed: int = 0
+    num_threads: int = 2
+    bf16: bool = False
+    trajectory: TrajectoryEncoderConfig = field(default_factory=TrajectoryEncoderConfig)
+    map: MapEncoderConfig = field(default_factory=MapEncoderConfig)
+    ctramp_train: StageTrainConfig = field(default_factory=StageTrainConfig)
+    random_subtrajectory_prob: float = 0.3
+    ensemble: EnsembleSettings = field(default_factory=EnsembleSettings)
+    vae_train: StageTrainConfig = field(default_factory=StageTrainConfig)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _build(cls: type, data: dict, where: str):
+    if not isinstance(data, dict):
+        raise ValueError(f"config {where}: expected a mapping, got {type(data).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ValueError(f"config {where}: unknown keys {unknown} (allowed: {sorted(fields)})")
+    kwargs = {}
+    for k, v in data.items():
+        sub = fields[k].default_factory if fields[k].default_factory is not dataclasses.MISSING else None
+        if sub is not None and dataclasses.is_dataclass(sub()) and isinstance(v, dict):
+            kwargs[k] = _build(type(sub()), v, f"{where}.{k}")
+        else:
+            kwargs[k] = v
+    return cls(**kwargs)
+
+
+def preset_from_dict(data: dict, where: str = "<dict>") -> PresetConfig:
+    return _build(PresetConfig, data, where)
+
+
+def load_preset(name_or_path: str) -> PresetConfig:
+    """'cpu' / 'thesis' (config/<name>.yaml of this package) or a path to a YAML/JSON file."""
+    path = Path(name_or_path)
+    if not path.is_file():
+        path = CONFIG_DIR / f"{name_or_path}.yaml"
+    if not path.is_file():
+        raise FileNotFoundError(f"config {name_or_path!r}: no such file and not a preset {PRESETS} in {CONFIG_DIR}")
+    data = yaml.safe_load(path.read_text()) or {}
+    return preset_from_dict(data, str(path))
+
+
+def tiny_preset(map_cells: int = 32) -> PresetConfig:
+    """A seconds-to-train preset for tests and smoke runs (not for real results)."""
+    return preset_from_dict({
+        "name": "tiny", "map_cells": map_cells, "num_threads": 2,
+        "trajectory": {"d_model": 32, "n_layers": 1, "n_heads": 2, "d_ff": 64, "embed_dim": 16},
+        "map": {"depth": 18, "base_width": 8, "embed_dim": 16},
+        "ctramp_train": {"batch_size": 8, "lr": 1e-3, "epochs": 2, "max_minutes": 1.0},
+        "ensemble": {"widths": [8, 8, 8], "latent_channels": 8},
+        "vae_train": {"batch_size": 8, "lr": 1e-3, "epochs": 2, "max_minutes": 1.0},
+    }, "tiny")

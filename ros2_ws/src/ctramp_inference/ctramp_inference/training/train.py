@@ -1,0 +1,352 @@
+"""Train CTrAMP and the map-completion ensembles (``ctramp-train``).
+
+    ctramp-train --config cpu --data data/dataset --out runs/cpu                 # all stages
+    ctramp-train --config cpu --data data/dataset --out runs/cpu --stage ctramp --max-minutes 30
+    ctramp-train --config cpu --data data/dataset --out runs/cpu --stage vae_cl --resume
+    ctramp-train --config thesis --data data/dataset --out runs/thesis --bf16    # on a GPU
+
+Stages: ``ctramp`` (contrastive pretraining), ``vae`` (baseline ensemble, no trajectory),
+``vae_cl`` (ensemble conditioned on the frozen CTrAMP trajectory embedding; needs ``ctramp``
+first), ``vae_traj_raster`` (trajectory rasterized as an input channel), ``all`` (in that order).
+
+Outputs under --out:
+    <stage>/checkpoint.pt   every epoch: model + optimizer state, epoch, config (torch.save of
+                            tensors/plain types only; loaded with weights_only=True) for --resume
+    <stage>/metrics.csv     one row per epoch; <stage>/loss.png  loss curves
+    models/                 the exported model dir (models/bundle.py layout) the predictor reads:
+                            best-validation weights as safetensors + JSON configs
+
+Time budget: each stage stops at its ``max_minutes`` (config, or --max-minutes) even mid-epoch;
+that partial epoch is then validated, saved and counted as done.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import random
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from ctramp_inference.evaluation.retrieval import embed_pairs, retrieval_metrics
+from ctramp_inference.models.bundle import load_ctramp, save_ctramp, save_ensemble
+from ctramp_inference.models.clip import CTrAMP, CTrAMPConfig, clamp_logit_scale_, clip_loss, param_groups
+from ctramp_inference.models.ensemble import EnsembleConfig, MapCompletionEnsemble, ensemble_loss
+from ctramp_inference.models.inputs import map_channels
+from ctramp_inference.models.serialization import ModelLoadError
+from ctramp_inference.training.configs import PresetConfig, StageTrainConfig, load_preset
+from ctramp_inference.training.datasets import PairDataset, TripletDataset
+
+STAGES = ("ctramp", "vae", "vae_cl", "vae_traj_raster")
+VAL_POOL = 1000
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def pick_device(name: str = "auto") -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def build_ctramp(preset: PresetConfig) -> CTrAMP:
+    return CTrAMP(CTrAMPConfig(trajectory=preset.trajectory, map=preset.map, map_cells=preset.map_cells,
+                               size_m=preset.size_m))
+
+
+def build_ensemble(preset: PresetConfig, method: str) -> MapCompletionEnsemble:
+    from dataclasses import asdict
+    cfg = EnsembleConfig(method=method, map_cells=preset.map_cells, size_m=preset.size_m,
+                         trajectory=preset.trajectory if method == "vae_cl" else None,
+                         **asdict(preset.ensemble))
+    return MapCompletionEnsemble(cfg)
+
+
+def ensemble_inputs(batch: dict, method: str, device: torch.device) -> tuple[torch.Tensor, dict]:
+    """Batch -> network input (B, C_in, S, S) and the kwargs for MapCompletionEnsemble.forward."""
+    x = map_channels(batch["input_height"].to(device))
+    if method == "vae_traj_raster":
+        x = torch.cat([x, batch["raster"].to(device).unsqueeze(1)], dim=1)
+    kwargs = {}
+    if method == "vae_cl":
+        kwargs = {"tokens": batch["tokens"].to(device), "attention_mask": batch["attention_mask"].to(device)}
+    return x, kwargs
+
+
+# ----------------------------------------------------------------------------- step functions
+
+def ctramp_step_loss(model: CTrAMP, batch: dict, device: torch.device, bf16: bool) -> torch.Tensor:
+    with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
+        t, m, scale = model(batch["tokens"].to(device), batch["attention_mask"].to(device),
+                            map_channels(batch["height"].to(device)))
+    return clip_loss(t, m, scale)
+
+
+def ensemble_step_loss(model: MapCompletionEnsemble, batch: dict, device: torch.device,
+                       bf16: bool) -> tuple[torch.Tensor, dict]:
+    x, kwargs = ensemble_inputs(batch, model.cfg.method, device)
+    with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
+        out = model(x, **kwargs)
+    return ensemble_loss(out, batch["input_height"].to(device), batch["target_height"].to(device),
+                         batch["gt_obstacle"].to(device), model.cfg)
+
+
+@torch.no_grad()
+def validate_ctramp(model: CTrAMP, val_ds: PairDataset, device: torch.device, batch_size: int,
+                    bf16: bool) -> dict:
+    if len(val_ds) == 0:
+        return {}
+    idx = list(range(min(len(val_ds), VAL_POOL)))
+    traj, maps = embed_pairs(model, torch.utils.data.Subset(val_ds, idx), device, batch_size, bf16)
+    metrics = retrieval_metrics(traj, maps)
+    # Validation loss at the training batch size, so it reads on the same scale as train_loss.
+    losses = [float(clip_loss(traj[i:i + batch_size], maps[i:i + batch_size], model.logit_scale.exp().cpu()))
+              for i in range(0, len(idx), batch_size) if len(idx[i:i + batch_size]) > 1]
+    return {"val_loss": float(np.mean(losses)) if losses else float("nan"),
+            "val_recall@1": metrics["traj_to_map"]["recall@1"],
+            "val_recall@1_map_to_traj": metrics["map_to_traj"]["recall@1"],
+            "val_pool": metrics["pool_size"]}
+
+
+@torch.no_grad()
+def validate_ensemble(model: MapCompletionEnsemble, val_ds: TripletDataset, device: torch.device,
+                      batch_size: int, bf16: bool) -> dict:
+    if len(val_ds) == 0:
+        return {}
+    model.eval()
+    sums: dict[str, float] = {}
+    tp = fp = fn = 0.0
+    n = 0
+    for batch in DataLoader(val_ds, batch_size=batch_size, shuffle=False):
+        x, kwargs = ensemble_inputs(batch, model.cfg.method, device)
+        with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
+            out = model(x, **kwargs)
+        loss, parts = ensemble_loss(out, batch["input_height"].to(device), batch["target_height"].to(device),
+                                    batch["gt_obstacle"].to(device), model.cfg)
+        b = x.shape[0]
+        for k, v in {"val_loss": float(loss), **{f"val_{k}": v for k, v in parts.items()}}.items():
+            sums[k] = sums.get(k, 0.0) + v * b
+        unknown = ~torch.isfinite(batch["input_height"].to(device))
+        truth = unknown & torch.isfinite(batch["target_height"].to(device))
+        pred = unknown & (torch.sigmoid(out["region_logit"]) > model.cfg.region_threshold)
+        tp += float((pred & truth).sum())
+        fp += float((pred & ~truth).sum())
+        fn += float((~pred & truth).sum())
+        n += b
+    model.train()
+    metrics = {k: v / n for k, v in sums.items()}
+    metrics["val_region_precision"] = tp / max(tp + fp, 1.0)
+    metrics["val_region_recall"] = tp / max(tp + fn, 1.0)
+    return metrics
+
+
+# ----------------------------------------------------------------------------- the loop
+
+class MetricsLog:
+    def __init__(self, path: Path, resume: bool) -> None:
+        self.path = path
+        self.rows: list[dict] = []
+        if resume and path.is_file():
+            with path.open() as f:
+                self.rows = [dict(r) for r in csv.DictReader(f)]
+
+    def append(self, row: dict) -> None:
+        self.rows.append(row)
+        keys: list[str] = []
+        for r in self.rows:
+            keys += [k for k in r if k not in keys]
+        with self.path.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=keys)
+            w.writeheader()
+            w.writerows(self.rows)
+
+    def plot(self, png: Path, title: str) -> None:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(6, 4))
+        epochs = [int(r["epoch"]) for r in self.rows]
+        for key in ("train_loss", "val_loss"):
+            ys = [float(r[key]) if r.get(key) not in (None, "") else math.nan for r in self.rows]
+            ax.plot(epochs, ys, marker="o", label=key)
+        ax.set_xlabel("epoch")
+        ax.set_ylabel("loss")
+        ax.set_title(title)
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(png, dpi=100)
+        plt.close(fig)
+
+
+def _lr_at(step: int, cfg: StageTrainConfig) -> float:
+    if cfg.warmup_steps > 0 and step < cfg.warmup_steps:
+        return cfg.lr * (step + 1) / cfg.warmup_steps
+    return cfg.lr
+
+
+def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, device: torch.device,
+              epochs: int | None, max_minutes: float | None, resume: bool, limit: int | None = None,
+              log=print) -> dict:
+    """Train one stage; returns the last epoch's metrics row."""
+    seed_everything(preset.seed)
+    stage_dir = out_dir / stage
+    stage_dir.mkdir(parents=True, exist_ok=True)
+    model_dir = out_dir / "models"
+    tcfg = preset.ctramp_train if stage == "ctramp" else preset.vae_train
+    n_epochs = epochs if epochs is not None else tcfg.epochs
+    budget_s = 60.0 * (max_minutes if max_minutes is not None else tcfg.max_minutes)
+
+    if stage == "ctramp":
+        model = build_ctramp(preset)
+        train_ds = PairDataset(data_dir, "train", preset.map_cells, preset.random_subtrajectory_prob,
+                               limit=limit, seed=preset.seed)
+        val_ds = PairDataset(data_dir, "val", preset.map_cells, include_subtrajectories=False, limit=limit)
+    else:
+        model = build_ensemble(preset, stage)
+        if stage == "vae_cl":
+            try:
+                ctramp = load_ctramp(model_dir)
+            except ModelLoadError as exc:
+                raise SystemExit(f"stage vae_cl needs a trained CTrAMP (run --stage ctramp first): {exc}")
+            if ctramp.cfg.trajectory != model.cfg.trajectory:
+                raise SystemExit(f"{model_dir / 'ctramp.json'}: trajectory encoder config differs from the preset's")
+            model.trajectory_encoder.load_state_dict(ctramp.trajectory_encoder.state_dict())
+        train_ds = TripletDataset(data_dir, "train", preset.map_cells, limit=limit)
+        val_ds = TripletDataset(data_dir, "val", preset.map_cells, limit=limit)
+    if len(train_ds) == 0:
+        raise SystemExit(f"{data_dir}: the train split has no samples for stage {stage}")
+    model.to(device)
+    groups = param_groups(model, tcfg.weight_decay)
+    optimizer = torch.optim.AdamW(groups, lr=tcfg.lr)
+    drop_last = stage == "ctramp" and len(train_ds) > tcfg.batch_size
+    loader = DataLoader(train_ds, batch_size=tcfg.batch_size, shuffle=True, drop_last=drop_last,
+                        generator=torch.Generator().manual_seed(preset.seed))
+
+    ckpt_path = stage_dir / "checkpoint.pt"
+    start_epoch, step, best_val = 0, 0, math.inf
+    if resume and ckpt_path.is_file():
+        ckpt = torch.load(ckpt_path, map_location="cpu", weights_only=True)
+        if ckpt.get("config") != preset.to_dict():
+            log(f"warning: {ckpt_path} was trained with a different config; resuming with the new one")
+        model.load_state_dict(ckpt["model"])
+        optimizer.load_state_dict(ckpt["optimizer"])
+        start_epoch, step, best_val = int(ckpt["epoch"]), int(ckpt["step"]), float(ckpt["best_val"])
+        log(f"[{stage}] resumed from {ckpt_path} after epoch {start_epoch}")
+    metrics_log = MetricsLog(stage_dir / "metrics.csv", resume and ckpt_path.is_file())
+    if start_epoch >= n_epochs:
+        log(f"[{stage}] already trained for {start_epoch} epochs; nothing to do")
+        return metrics_log.rows[-1] if metrics_log.rows else {}
+
+    t0 = time.monotonic()
+    row: dict = {}
+    for epoch in range(start_epoch, n_epochs):
+        model.train()
+        losses, parts_sum, n_batches = [], {}, 0
+        out_of_time = False
+        bar = tqdm(loader, desc=f"{stage} epoch {epoch + 1}/{n_epochs}", leave=False, disable=None)
+        ep_t0 = time.monotonic()
+        for batch in bar:
+            for g in optimizer.param_groups:
+                g["lr"] = _lr_at(step, tcfg)
+            if stage == "ctramp":
+                loss, parts = ctramp_step_loss(model, batch, device, preset.bf16), {}
+            else:
+                loss, parts = ensemble_step_loss(model, batch, device, preset.bf16)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if tcfg.grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_([p for g in groups for p in g["params"]], tcfg.grad_clip)
+            optimizer.step()
+            if stage == "ctramp":
+                clamp_logit_scale_(model)
+            step += 1
+            n_batches += 1
+            losses.append(float(loss.detach()))
+            for k, v in parts.items():
+                parts_sum[k] = parts_sum.get(k, 0.0) + v
+            bar.set_postfix(loss=f"{losses[-1]:.4f}")
+            if time.monotonic() - t0 > budget_s:
+                out_of_time = True
+                break
+        bar.close()
+        train_s = time.monotonic() - ep_t0
+        if stage == "ctramp":
+            val = validate_ctramp(model, val_ds, device, tcfg.batch_size, preset.bf16)
+        else:
+            val = validate_ensemble(model, val_ds, device, tcfg.batch_size, preset.bf16)
+        row = {"epoch": epoch + 1, "step": step, "train_loss": float(np.mean(losses)),
+               **{f"train_{k}": v / n_batches for k, v in parts_sum.items()}, **val,
+               "lr": optimizer.param_groups[0]["lr"], "train_s": round(train_s, 2),
+               "s_per_step": round(train_s / max(n_batches, 1), 4), "partial_epoch": out_of_time}
+        if stage == "ctramp":
+            row["logit_scale"] = float(model.logit_scale.exp())
+        metrics_log.append(row)
+        metrics_log.plot(stage_dir / "loss.png", f"{stage} ({preset.name})")
+        score = row.get("val_loss", row["train_loss"])
+        score = row["train_loss"] if not math.isfinite(score) else score
+        if score < best_val or not (model_dir / _export_marker(stage)).is_file():
+            best_val = min(best_val, score)
+            if stage == "ctramp":
+                save_ctramp(model, model_dir)
+            else:
+                save_ensemble(model, model_dir)
+        torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch + 1,
+                    "step": step, "best_val": best_val, "config": preset.to_dict(), "stage": stage}, ckpt_path)
+        log(f"[{stage}] epoch {epoch + 1}: " + ", ".join(
+            f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items() if k != "epoch"))
+        if out_of_time:
+            log(f"[{stage}] stopped at the time budget ({budget_s / 60:.1f} min)")
+            break
+    return row
+
+
+def _export_marker(stage: str) -> str:
+    return "ctramp.safetensors" if stage == "ctramp" else f"{stage}/ensemble.json"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="ctramp-train", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", default="cpu", help="preset name (cpu, thesis) or a YAML/JSON file")
+    ap.add_argument("--data", required=True, help="dataset directory (manifest.json + npz shards)")
+    ap.add_argument("--out", required=True, help="run directory")
+    ap.add_argument("--stage", default="all", choices=STAGES + ("all",))
+    ap.add_argument("--epochs", type=int, default=None, help="override the preset's epochs")
+    ap.add_argument("--max-minutes", type=float, default=None, help="time budget per stage")
+    ap.add_argument("--resume", action="store_true", help="continue from <out>/<stage>/checkpoint.pt")
+    ap.add_argument("--device", default="auto", help="auto (cuda when present), cpu, cuda, cuda:1 ...")
+    ap.add_argument("--bf16", action="store_true", help="bf16 autocast (overrides the preset)")
+    ap.add_argument("--batch-size", type=int, default=None, help="override both stages' batch size")
+    ap.add_argument("--limit", type=int, default=None, help="use at most N samples per split (smoke runs)")
+    args = ap.parse_args(argv)
+
+    preset = load_preset(args.config)
+    if args.bf16:
+        preset.bf16 = True
+    if args.batch_size:
+        preset.ctramp_train.batch_size = preset.vae_train.batch_size = args.batch_size
+    torch.set_num_threads(preset.num_threads)
+    device = pick_device(args.device)
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stages = STAGES if args.stage == "all" else (args.stage,)
+    print(f"ctramp-train: preset {preset.name}, device {device}, stages {', '.join(stages)}, out {out_dir}")
+    for stage in stages:
+        run_stage(stage, preset, Path(args.data), out_dir, device, args.epochs, args.max_minutes,
+                  args.resume, args.limit)
+    print(f"models written to {out_dir / 'models'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

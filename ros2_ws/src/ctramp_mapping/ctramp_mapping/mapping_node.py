@@ -1,0 +1,211 @@
+"""Per-robot elevation mapping node (run in the robot's namespace).
+
+    python -m ctramp_mapping.mapping_node --ros-args -r __ns:=/robot1 -p robot_id:=robot1
+
+In:  points (sensor_msgs/PointCloud2, sensor-data QoS, frame <robot_id>/lidar),
+     odom (nav_msgs/Odometry, base_link pose in map).
+Out (reliable + transient_local, depth 1): elevation_map (ctramp_msgs/HeightMap, heights +
+     variance + confidence), map (OccupancyGrid heightmap encoding), obstacles (OccupancyGrid
+     100/0/-1), trajectory (ctramp_msgs/Trajectory, full, first_index 0).
+Publishing: the three map layers at publish_rate_hz when the map changed, after every
+publish_every_n_scans fused scans (if > 0), and on demand via the std_srvs/Trigger service
+publish_map (always publishes, changed or not).
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from collections import Counter, deque
+
+import numpy as np
+import rclpy
+from ctramp_msgs.msg import HeightMap, Trajectory
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+from std_srvs.srv import Trigger
+
+from ctramp_mapping import ros_conversions as rc
+from ctramp_mapping.elevation_map import ElevationMap
+from ctramp_mapping.layers import height_occupancy, obstacle_grid
+from ctramp_mapping.mapping_config import DESCRIPTIONS, configs_from_parameters, parameter_defaults
+from ctramp_mapping.odometry_buffer import OdometryBuffer
+from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
+from ctramp_mapping.transforms import quat_to_rotation
+
+WARN_PERIOD_S = 5.0
+MAX_PENDING_CLOUDS = 8
+
+
+class MappingNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("elevation_mapping", **kwargs)
+        values = {}
+        for name, default in parameter_defaults().items():
+            descriptor = ParameterDescriptor(description=DESCRIPTIONS[name],
+                                             dynamic_typing=isinstance(default, float))
+            values[name] = self.declare_parameter(name, default, descriptor).value
+        self.cfg, map_cfg = configs_from_parameters(values)
+        self.emap = ElevationMap(map_cfg)
+        self.obstacle_cfg = self.cfg.obstacle_config()
+        self.odom = OdometryBuffer(self.cfg.odometry_buffer_config())
+        self.trajectory = TrajectoryRecorder(self.cfg.trajectory_min_distance_m)
+        self.lidar_offset = np.asarray(self.cfg.lidar_offset_xyz, dtype=np.float64)
+        self.drops: Counter[str] = Counter()
+        self._last_warn: dict[str, float] = {}
+        self._pending: deque[PointCloud2] = deque()
+        self._published_revision = -1
+        self._published_traj_revision = -1
+        self._scans_since_publish = 0
+
+        self.pub_height = self.create_publisher(HeightMap, "elevation_map", rc.MAP_QOS)
+        self.pub_map = self.create_publisher(OccupancyGrid, "map", rc.MAP_QOS)
+        self.pub_obstacles = self.create_publisher(OccupancyGrid, "obstacles", rc.MAP_QOS)
+        self.pub_traj = self.create_publisher(Trajectory, "trajectory", rc.MAP_QOS)
+        self.create_subscription(PointCloud2, "points", self._on_cloud, rc.SENSOR_QOS)
+        self.create_subscription(Odometry, "odom", self._on_odom, rc.SENSOR_QOS)
+        self.create_service(Trigger, "publish_map", self._on_publish_service)
+        if self.cfg.publish_rate_hz > 0:
+            self.create_timer(1.0 / self.cfg.publish_rate_hz, self._on_map_timer)
+        self.create_timer(1.0 / self.cfg.trajectory_rate_hz, self._on_trajectory_timer)
+        self.get_logger().info(
+            f"mapping {self.cfg.robot_id}: {map_cfg.cells}x{map_cfg.cells} cells over {map_cfg.size_m} m, "
+            f"clouds in {self.cfg.expected_cloud_frame}, lidar offset {self.cfg.lidar_offset_xyz}")
+
+    # -- input -------------------------------------------------------------------------------
+    def _drop(self, reason: str, detail: str) -> None:
+        """Count a dropped input; warn at most once per WARN_PERIOD_S per reason."""
+        self.drops[reason] += 1
+        now = time.monotonic()
+        if now - self._last_warn.get(reason, -np.inf) >= WARN_PERIOD_S:
+            self._last_warn[reason] = now
+            self.get_logger().warning(f"dropped ({reason}, {self.drops[reason]} so far): {detail}")
+
+    def _on_odom(self, msg: Odometry) -> None:
+        if msg.header.frame_id != self.cfg.map_frame:
+            self._drop("odom frame", f"odometry in frame '{msg.header.frame_id}', expected '{self.cfg.map_frame}'")
+            return
+        stamp, pos, quat = rc.odometry_pose(msg)
+        reason = self.odom.add(stamp, pos, quat)
+        if reason:
+            self._drop("odom", reason)
+            return
+        self.trajectory.add(stamp, float(pos[0]), float(pos[1]), float(pos[2]))
+        self._fuse_pending(force=False)
+
+    def _on_cloud(self, msg: PointCloud2) -> None:
+        if msg.header.frame_id != self.cfg.expected_cloud_frame:
+            self._drop("cloud frame", f"cloud in frame '{msg.header.frame_id}', "
+                       f"expected '{self.cfg.expected_cloud_frame}'")
+            return
+        if len(self._pending) >= MAX_PENDING_CLOUDS:
+            self._drop("no pose", "too many clouds waiting for odometry")
+            self._pending.popleft()
+        self._pending.append(msg)
+        self._fuse_pending(force=False)
+
+    def _fuse_pending(self, force: bool) -> None:
+        """Fuse waiting clouds whose stamp odometry now covers (or, when force, that waited too long)."""
+        newest = self.odom.newest_stamp_s
+        while self._pending:
+            stamp = rc.stamp_to_s(self._pending[0].header.stamp)
+            if stamp > newest and not force:
+                break
+            self._fuse(self._pending.popleft(), stamp)
+
+    def _fuse(self, msg: PointCloud2, stamp: float) -> None:
+        pose = self.odom.lookup(stamp)
+        if not pose.ok:
+            self._drop("no pose", pose.reason)
+            return
+        try:
+            points = rc.pointcloud2_to_xyz(msg)
+        except ValueError as exc:
+            self._drop("bad cloud", str(exc))
+            return
+        rot = quat_to_rotation(pose.quaternion)
+        stats = self.emap.fuse(points, rot, pose.position + rot @ self.lidar_offset, stamp)
+        if stats.rejected:
+            self._drop("scan rejected", stats.rejected)
+            return
+        bad = stats.n_nonfinite + stats.n_outside_map
+        if bad:
+            self._drop("bad points", f"{stats.n_nonfinite} non-finite and {stats.n_outside_map} "
+                       f"outside-map points of {stats.n_input} in one cloud")
+        self._scans_since_publish += 1
+        n = self.cfg.publish_every_n_scans
+        if n and self._scans_since_publish >= n:
+            self.publish_map()
+
+    # -- output ------------------------------------------------------------------------------
+    def _on_map_timer(self) -> None:
+        self._expire_pending()
+        if self.emap.revision != self._published_revision:
+            self.publish_map()
+
+    def _expire_pending(self) -> None:
+        if self._pending:
+            wall_wait = rc.stamp_to_s(self._pending[-1].header.stamp) - self.odom.newest_stamp_s
+            if wall_wait > self.cfg.cloud_wait_s or len(self._pending) > MAX_PENDING_CLOUDS // 2:
+                self._fuse_pending(force=True)
+
+    def publish_map(self) -> None:
+        emap, cfg = self.emap, self.cfg
+        res = emap.resolution_m
+        origin = (emap.config.origin_x_m, emap.config.origin_y_m)
+        stamp = emap.last_stamp_s if np.isfinite(emap.last_stamp_s) else 0.0
+        known = emap.known
+        self.pub_height.publish(rc.heightmap_to_msg(emap.elevation, res, stamp, variance=emap.variance,
+                                                    confidence=known.astype(np.float32),
+                                                    frame_id=cfg.map_frame, origin_xy_m=origin))
+        self.pub_map.publish(rc.occupancy_grid_msg(height_occupancy(emap.elevation, cfg.height_max_m),
+                                                   res, stamp, cfg.map_frame, origin))
+        obstacles = obstacle_grid(emap.elevation, res, self.obstacle_cfg)
+        self.pub_obstacles.publish(rc.occupancy_grid_msg(obstacles, res, stamp, cfg.map_frame, origin))
+        self._published_revision = emap.revision
+        self._scans_since_publish = 0
+
+    def _on_publish_service(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.publish_map()
+        response.success = True
+        response.message = (f"published revision {self.emap.revision}: {int(self.emap.known.sum())} known cells, "
+                            f"{self.emap.scans_fused} scans fused, drops {dict(self.drops)}")
+        return response
+
+    def _on_trajectory_timer(self) -> None:
+        if self.trajectory.revision == self._published_traj_revision or len(self.trajectory) == 0:
+            return
+        self.pub_traj.publish(rc.trajectory_msg(self.cfg.robot_id, self.trajectory.stamps,
+                                                self.trajectory.xyz, self.cfg.map_frame, 0))
+        self._published_traj_revision = self.trajectory.revision
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    node = None
+    try:
+        node = MappingNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, ParameterException) as exc:  # bad parameter
+        print(f"ctramp-mapping: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

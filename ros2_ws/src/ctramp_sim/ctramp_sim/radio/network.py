@@ -1,0 +1,114 @@
+"""The team's radio: positions, trajectories, range gates and every directed link."""
+from __future__ import annotations
+
+import itertools
+import math
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from .config import RadioConfig
+from .link import ABANDONED, DELIVERED, PENDING, RadioLink, Transmission
+from .range_gate import RangeGate
+from .trajectory_store import StoreResult, TrajectoryStore
+
+
+class RadioNetwork:
+    """Relays trajectories between every pair of robots while they are in range.
+
+    Distances are planar (x, y), like the thesis's 2D trajectories. A robot whose
+    position is unknown is out of range of everyone.
+    """
+
+    def __init__(self, robot_ids: Iterable[str], config: RadioConfig | None = None) -> None:
+        self.robot_ids = list(robot_ids)
+        if len(self.robot_ids) < 2:
+            raise ValueError(f"robot_ids needs at least two robots, got {self.robot_ids}")
+        if len(set(self.robot_ids)) != len(self.robot_ids) or any(not r for r in self.robot_ids):
+            raise ValueError(f"robot_ids must be unique and non-empty, got {self.robot_ids}")
+        self.config = config or RadioConfig()
+        self.stores = {r: TrajectoryStore(r, self.config.max_trajectory_points) for r in self.robot_ids}
+        self.positions: dict[str, tuple[float, float]] = {}
+        self.gates = {pair: RangeGate(self.config.comm_range_m, self.config.hysteresis_m)
+                      for pair in itertools.combinations(self.robot_ids, 2)}
+        self.links = {(s, d): RadioLink(s, d, self.config)
+                      for s, d in itertools.permutations(self.robot_ids, 2)}
+
+    # --- inputs ---------------------------------------------------------------
+    def update_position(self, robot_id: str, x: float, y: float) -> str:
+        """Record a robot's position; returns a rejection reason or ""."""
+        if robot_id not in self.stores:
+            return f"unknown robot id {robot_id!r}"
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return f"non-finite position ({x}, {y}) for {robot_id}"
+        self.positions[robot_id] = (float(x), float(y))
+        return ""
+
+    def update_trajectory(
+        self,
+        robot_id: str,
+        first_index: int,
+        stamps: Sequence[float] | np.ndarray | None,
+        x: Sequence[float] | np.ndarray,
+        y: Sequence[float] | np.ndarray,
+        z: Sequence[float] | np.ndarray | None = None,
+        claimed_robot_id: str = "",
+    ) -> StoreResult:
+        """Take a robot's own trajectory (from its topic); claimed_robot_id is the
+        message's robot_id field, which must be empty or match the topic's robot."""
+        if robot_id not in self.stores:
+            return StoreResult(False, reason=f"unknown robot id {robot_id!r}")
+        if claimed_robot_id and claimed_robot_id != robot_id:
+            return StoreResult(False, reason=f"robot_id {claimed_robot_id!r} in a message on {robot_id}'s topic")
+        return self.stores[robot_id].update(first_index, stamps, x, y, z)
+
+    # --- the radio ----------------------------------------------------------
+    def distance_m(self, a: str, b: str) -> float | None:
+        pa, pb = self.positions.get(a), self.positions.get(b)
+        if pa is None or pb is None:
+            return None
+        return math.hypot(pa[0] - pb[0], pa[1] - pb[1])
+
+    def in_range(self, a: str, b: str) -> bool:
+        pair = (a, b) if (a, b) in self.gates else (b, a)
+        return self.gates[pair].is_open
+
+    def tick(self, now_s: float) -> list[Transmission]:
+        """Update the range gates and every link at time now_s; returns the
+        transmissions that reach their destination now (publish each on
+        /<destination_robot_id>/peer_trajectories)."""
+        for (a, b), gate in self.gates.items():
+            gate.update(self.distance_m(a, b))
+        arrived: list[Transmission] = []
+        for (src, dst), link in self.links.items():
+            arrived.extend(link.step(now_s, self.stores[src], self.in_range(src, dst)))
+        return arrived
+
+    # --- accounting -----------------------------------------------------------
+    def link_report(self, src: str, dst: str) -> dict[str, float | int | bool | str]:
+        """Flat per-link figures for logging and diagnostics."""
+        link = self.links[(src, dst)]
+        s = link.stats
+        d = self.distance_m(src, dst)
+        ratio = s.heightmap_equivalent_bytes / s.bytes_sent if s.bytes_sent else 0.0
+        return {
+            "in_range": self.in_range(src, dst),
+            "distance_m": round(d, 3) if d is not None else float("nan"),
+            "source_points": self.stores[src].length,
+            "points_delivered_distinct": link.count(DELIVERED),
+            "points_pending": link.count(PENDING),
+            "points_abandoned": link.count(ABANDONED),
+            "messages_in_flight": link.in_flight,
+            "contacts": s.contacts,
+            "messages_sent": s.messages_sent,
+            "messages_dropped": s.messages_dropped,
+            "messages_lost_out_of_range": s.messages_lost_out_of_range,
+            "messages_delivered": s.messages_delivered,
+            "points_sent": s.points_sent,
+            "points_delivered": s.points_delivered,
+            "bytes_sent_estimated": s.bytes_sent,
+            "bytes_delivered_estimated": s.bytes_delivered,
+            "send_events": s.send_events,
+            "heightmap_equivalent_bytes": s.heightmap_equivalent_bytes,
+            "heightmap_to_trajectory_ratio": round(ratio, 2),
+        }
