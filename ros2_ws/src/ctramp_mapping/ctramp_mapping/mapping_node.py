@@ -72,9 +72,8 @@ class MappingNode(Node):
         if self.cfg.publish_rate_hz > 0:
             self.create_timer(1.0 / self.cfg.publish_rate_hz, self._on_map_timer)
         self.create_timer(1.0 / self.cfg.trajectory_rate_hz, self._on_trajectory_timer)
-        self.get_logger().info(
-            f"mapping {self.cfg.robot_id}: {map_cfg.cells}x{map_cfg.cells} cells over {map_cfg.size_m} m, "
-            f"clouds in {self.cfg.expected_cloud_frame}, lidar offset {self.cfg.lidar_offset_xyz}")
+        self.get_logger().info(f"mapping {self.cfg.robot_id}, clouds in {self.cfg.expected_cloud_frame}: "
+                               f"{self.cfg}, {map_cfg}")
 
     # -- input -------------------------------------------------------------------------------
     def _drop(self, reason: str, detail: str) -> None:
@@ -130,7 +129,9 @@ class MappingNode(Node):
         rot = quat_to_rotation(pose.quaternion)
         stats = self.emap.fuse(points, rot, pose.position + rot @ self.lidar_offset, stamp)
         if stats.rejected:
-            self._drop("scan rejected", stats.rejected)
+            self._drop("scan rejected", f"{stats.rejected} (of {stats.n_input} points: {stats.n_nonfinite} non-finite, "
+                       f"{stats.n_out_of_range} out of range, {stats.n_height_rejected} too low/high, "
+                       f"{stats.n_outside_map} outside the map)")
             return
         bad = stats.n_nonfinite + stats.n_outside_map
         if bad:

@@ -25,6 +25,7 @@ import rclpy
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -281,7 +282,8 @@ def main(args: list[str] | None = None) -> None:
     except KeyboardInterrupt:
         pass
     finally:
-        node.cmd_pub.publish(Twist())  # stop the robot
+        node.cmd_pub.publish(Twist())  # stop the robot; let the reliable sample get out
+        node.cmd_pub.wait_for_all_acked(Duration(seconds=1.0))
         node.get_logger().info(f"navigator stopping: {node.nav.stats}")
         node.destroy_node()
         rclpy.try_shutdown()

@@ -225,6 +225,8 @@ def load_terrain(path: str | Path, resolution_m: float | None = None,
     Raises OSError / ValueError on unreadable or malformed files.
     """
     path = Path(path)
+    if not path.is_file():
+        raise OSError(f"{path}: no such file")
     meta_path = path.with_suffix(".json")
     meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
     res = float(meta.get("resolution_m", resolution_m or 0.0))

@@ -289,7 +289,7 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
                "lr": optimizer.param_groups[0]["lr"], "train_s": round(train_s, 2),
                "s_per_step": round(train_s / max(n_batches, 1), 4), "partial_epoch": out_of_time}
         if stage == "ctramp":
-            row["logit_scale"] = float(model.logit_scale.exp())
+            row["logit_scale"] = float(model.logit_scale.detach().exp())
         metrics_log.append(row)
         metrics_log.plot(stage_dir / "loss.png", f"{stage} ({preset.name})")
         score = row.get("val_loss", row["train_loss"])

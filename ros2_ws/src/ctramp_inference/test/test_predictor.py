@@ -1,0 +1,111 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from ctramp_inference.models.serialization import ModelLoadError
+from ctramp_inference.predict_cli import main as predict_main
+from ctramp_inference.predictor import MapPredictor, Prediction
+from ctramp_inference.training.configs import tiny_preset
+from ctramp_inference.training.datasets import write_synthetic_dataset
+from ctramp_inference.training.train import main as train_main
+
+torch.set_num_threads(2)
+METHODS = ("vae", "vae_cl", "vae_traj_raster")
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("pred")
+    write_synthetic_dataset(root / "data", n=10, cells=64, seed=5, max_steps=120)
+    cfg = root / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(tiny_preset(32).to_dict()))
+    train_main(["--config", str(cfg), "--data", str(root / "data"), "--out", str(root / "run"), "--epochs", "1"])
+    with np.load(root / "data" / "triplets_test_0000.npz") as z:
+        sample = (z["input_height"][0].astype(np.float32), z["peer_traj"][0, :z["peer_traj_len"][0]])
+    return root / "run" / "models", sample
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_predict_one_sample(trained, method):
+    model_dir, (height, traj) = trained
+    pred = MapPredictor.load(model_dir, method).predict(height, traj, region_threshold=0.3)
+    assert isinstance(pred, Prediction)
+    for a in (pred.height, pred.obstacle_prob, pred.confidence, pred.predicted_mask):
+        assert a.shape == height.shape
+    known = np.isfinite(height)
+    np.testing.assert_array_equal(pred.height[known], height[known])
+    assert (pred.confidence[known] == 1).all() and not pred.predicted_mask[known].any()
+    assert np.isnan(pred.height[~known & ~pred.predicted_mask]).all()
+    assert np.isfinite(pred.height[pred.predicted_mask]).all()
+    assert ((pred.confidence >= 0) & (pred.confidence <= 1)).all()
+    assert pred.height.dtype == np.float32 and pred.predicted_mask.dtype == bool
+
+
+def test_any_input_size_and_no_nan_reaches_network(trained):
+    model_dir, (height, traj) = trained
+    predictor = MapPredictor.load(model_dir, "vae_cl")
+    seen = []
+
+    def check(_module, inputs):
+        for t in inputs:
+            if torch.is_tensor(t) and t.is_floating_point():
+                seen.append(bool(torch.isfinite(t).all()))
+
+    handles = [m.register_forward_pre_hook(check) for m in predictor.model.modules()]
+    big = np.repeat(np.repeat(height, 2, 0), 2, 1)[:100, :100]  # C = 100, NaN-heavy
+    pred = predictor.predict(big, np.vstack([traj, [[np.nan, np.nan]]]))
+    for h in handles:
+        h.remove()
+    assert seen and all(seen)
+    assert pred.height.shape == (100, 100)
+    np.testing.assert_array_equal(pred.height[np.isfinite(big)], big[np.isfinite(big)])
+    assert predictor.predict(height, None).height.shape == height.shape  # no trajectory at all
+
+
+def test_truncated_weights_name_the_file(trained, tmp_path):
+    model_dir, (height, traj) = trained
+    bad = tmp_path / "models"
+    (bad / "vae").mkdir(parents=True)
+    for f in ("ensemble.json", "terrain.safetensors"):
+        (bad / "vae" / f).write_bytes((model_dir / "vae" / f).read_bytes())
+    data = (model_dir / "vae" / "obstacle.safetensors").read_bytes()
+    (bad / "vae" / "obstacle.safetensors").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ModelLoadError, match=r"obstacle\.safetensors.*truncated"):
+        MapPredictor.load(bad, "vae")
+    (bad / "vae" / "obstacle.safetensors").unlink()
+    with pytest.raises(ModelLoadError, match=r"obstacle\.safetensors: weights file not found"):
+        MapPredictor.load(bad, "vae")
+    with pytest.raises(ModelLoadError, match=r"vae_cl.*ensemble\.json"):
+        MapPredictor.load(bad, "vae_cl")
+
+
+def test_mismatched_weights_list_keys(trained, tmp_path):
+    model_dir, _ = trained
+    bad = tmp_path / "models" / "vae"
+    bad.mkdir(parents=True)
+    meta = json.loads((model_dir / "vae" / "ensemble.json").read_text())
+    meta["config"]["widths"] = [8, 8, 16]  # the weights were trained with [8, 8, 8]
+    (bad / "ensemble.json").write_text(json.dumps(meta))
+    for f in ("obstacle.safetensors", "terrain.safetensors"):
+        (bad / f).write_bytes((model_dir / "vae" / f).read_bytes())
+    with pytest.raises(ModelLoadError, match=r"obstacle\.safetensors: weights do not match.*shape mismatches.*down\.2"):
+        MapPredictor.load(tmp_path / "models", "vae")
+
+
+def test_predict_cli(trained, tmp_path):
+    model_dir, (height, traj) = trained
+    np.save(tmp_path / "H.npy", height)
+    np.savetxt(tmp_path / "T.csv", traj, delimiter=",", header="x,y", comments="")
+    rc = predict_main(["--heightmap", str(tmp_path / "H.npy"), "--trajectory", str(tmp_path / "T.csv"),
+                       "--out", str(tmp_path / "P.npy"), "--png", str(tmp_path / "P.png"),
+                       "--model-dir", str(model_dir), "--method", "vae_traj_raster"])
+    assert rc == 0
+    out = np.load(tmp_path / "P.npy")
+    assert out.shape == height.shape and (tmp_path / "P.png").stat().st_size > 0
+    assert np.load(tmp_path / "P.confidence.npy").shape == height.shape
+    (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
+    assert predict_main(["--heightmap", str(tmp_path / "H.npy"), "--trajectory", str(tmp_path / "bad.csv"),
+                         "--out", str(tmp_path / "Q.npy"), "--model-dir", str(model_dir)]) == 2

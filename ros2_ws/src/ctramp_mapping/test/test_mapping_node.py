@@ -1,0 +1,137 @@
+"""Cross-process test: the mapping node in /robot1, fed odometry + synthetic clouds from here."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+LIDAR_Z_M = 0.3
+GROUND_Z_M = 0.1
+BOX = (6.0, 6.5, 4.5, 5.5, 1.1)   # x0, x1, y0, y1, top z (1.0 m above the ground)
+RES = 0.1
+
+
+def world_points() -> np.ndarray:
+    """A flat patch at GROUND_Z_M with a box top at BOX[4], sampled every 0.05 m."""
+    xs, ys = np.meshgrid(np.arange(3.5, 8.0, 0.05) + 0.025, np.arange(3.0, 7.0, 0.05) + 0.025)
+    xy = np.column_stack([xs.ravel(), ys.ravel()])
+    in_box = (xy[:, 0] > BOX[0]) & (xy[:, 0] < BOX[1]) & (xy[:, 1] > BOX[2]) & (xy[:, 1] < BOX[3])
+    return np.column_stack([xy, np.where(in_box, BOX[4], GROUND_Z_M)])
+
+
+def odom_msg(stamp_s: float, x_m: float, frame: str = "map"):
+    from nav_msgs.msg import Odometry
+    from ctramp_mapping.ros_conversions import s_to_stamp
+    msg = Odometry()
+    msg.header.frame_id = frame
+    msg.header.stamp = s_to_stamp(stamp_s)
+    msg.child_frame_id = "robot1/base_link"
+    msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = x_m, 5.0, GROUND_Z_M
+    msg.pose.pose.orientation.w = 1.0
+    return msg
+
+
+def test_node_maps_clouds_and_survives_bad_input(ros_node, spawn) -> None:
+    from ctramp_msgs.msg import HeightMap, Trajectory
+    from nav_msgs.msg import OccupancyGrid, Odometry
+    from sensor_msgs.msg import PointCloud2
+    from std_srvs.srv import Trigger
+
+    from ctramp_mapping import ros_conversions as rc
+
+    proc = spawn(["python", "-m", "ctramp_mapping.mapping_node", "--ros-args", "-r", "__ns:=/robot1",
+                  "-p", "robot_id:=robot1", "-p", "size_m:=10.0", "-p", "cells:=100",
+                  "-p", f"lidar_offset_xyz:=[0.0, 0.0, {LIDAR_Z_M - GROUND_Z_M}]", "-p", "publish_rate_hz:=5.0",
+                  "-p", "trajectory_rate_hz:=5.0", "-p", "min_range_m:=0.0"], name="mapping")
+    node = ros_node.node
+    got: dict[str, object] = {}
+    for topic, typ in (("map", OccupancyGrid), ("elevation_map", HeightMap), ("obstacles", OccupancyGrid),
+                       ("trajectory", Trajectory)):
+        node.create_subscription(typ, f"/robot1/{topic}", lambda m, t=topic: got.__setitem__(t, m), rc.MAP_QOS)
+    pub_odom = node.create_publisher(Odometry, "/robot1/odom", 10)
+    pub_cloud = node.create_publisher(PointCloud2, "/robot1/points", 10)
+    client = node.create_client(Trigger, "/robot1/publish_map")
+    assert ros_node.wait_for_subscriber("/robot1/points", 30.0), proc.log_path.read_text()
+    assert ros_node.wait_for_subscriber("/robot1/odom", 15.0)
+
+    world = world_points()
+    state = {"k": 0}
+
+    def feed() -> None:
+        """One odometry step (robot moving +x at 0.5 m/s) and a cloud stamped between two poses."""
+        k = state["k"]
+        state["k"] += 1
+        pub_odom.publish(odom_msg(10.0 + 0.1 * k, 2.0 + 0.05 * k))
+        if k >= 1:
+            stamp, x = 10.0 + 0.1 * k - 0.05, 2.0 + 0.05 * k - 0.025
+            sensor = np.array([x, 5.0, LIDAR_Z_M])
+            pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, "robot1/lidar", stamp))
+
+    def mapped() -> bool:
+        feed()
+        hm = got.get("elevation_map")
+        return hm is not None and rc.heightmap_from_msg(hm).confidence.sum() > 3000 and state["k"] > 12
+
+    assert ros_node.spin_until(mapped, 30.0), proc.log_path.read_text()
+    assert ros_node.spin_until(lambda: len(got.get("trajectory", Trajectory()).x) >= 5, 10.0)
+
+    hm = rc.heightmap_from_msg(got["elevation_map"])
+    assert hm.elevation.shape == (100, 100) and hm.resolution_m == pytest.approx(RES) and hm.frame_id == "map"
+    cx = lambda i: (i + 0.5) * RES  # noqa: E731
+    j_box, i_box = 50, 62      # (6.25, 5.05): inside the box
+    j_gnd, i_gnd = 60, 45      # (4.55, 6.05): ground
+    assert hm.elevation[j_box, i_box] == pytest.approx(BOX[4], abs=1e-3)
+    assert hm.elevation[j_gnd, i_gnd] == pytest.approx(GROUND_Z_M, abs=1e-3)
+    assert np.isnan(hm.elevation[5, 5]) and np.isnan(hm.variance[5, 5]) and hm.variance[j_gnd, i_gnd] > 0
+    assert cx(i_box) > BOX[0] and cx(i_gnd) < BOX[0]
+    assert ros_node.spin_until(lambda: got["map"].header.stamp == got["elevation_map"].header.stamp
+                               and got["obstacles"].header.stamp == got["elevation_map"].header.stamp, 5.0)
+    heights = rc.occupancy_grid_to_array(got["map"])
+    obstacles = rc.occupancy_grid_to_array(got["obstacles"])
+    assert (heights[j_box, i_box], heights[j_gnd, i_gnd], heights[5, 5]) == (100, 10, -1)
+    assert (obstacles[j_box, i_box], obstacles[j_gnd, i_gnd], obstacles[5, 5]) == (100, 0, -1)
+    assert np.count_nonzero(obstacles == 100) == 5 * 10     # exactly the box's 0.5 m x 1.0 m
+    traj = got["trajectory"]
+    stamps, xy = rc.trajectory_from_msg(traj)
+    assert traj.robot_id == "robot1" and traj.first_index == 0 and traj.header.frame_id == "map"
+    assert stamps[0] == pytest.approx(10.0) and xy[0] == pytest.approx([2.0, 5.0])
+    assert np.all(np.diff(xy[:, 0]) >= 0.1 - 1e-6) and np.all(np.diff(stamps) > 0)
+
+    # Bad input: each is dropped and counted, the node keeps running and the map is unchanged.
+    before = rc.heightmap_from_msg(got["elevation_map"])
+    k = state["k"]
+    newest = 10.0 + 0.1 * (k - 1)
+    sensor = np.array([2.0 + 0.05 * (k - 1), 5.0, LIDAR_Z_M])
+    nan_cloud = np.full((50, 3), np.nan)
+    mixed = np.vstack([world[:10] - sensor, nan_cloud, [[100.0, 0.0, 0.0]]])   # NaN + outside the map
+    pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, "robot2/lidar", newest))          # unknown frame
+    pub_cloud.publish(rc.xyz_to_pointcloud2(np.empty((0, 3)), "robot1/lidar", newest))        # empty
+    pub_cloud.publish(rc.xyz_to_pointcloud2(nan_cloud, "robot1/lidar", newest))               # all NaN
+    pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor + [0, 0, 0.5], "robot1/lidar", 10.2))  # out of order
+    pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, "robot1/lidar", newest + 60.0))  # no pose (gap)
+    pub_cloud.publish(rc.xyz_to_pointcloud2(mixed, "robot1/lidar", newest))                   # partly bad
+    pub_odom.publish(odom_msg(newest - 1.0, 0.0))                                              # out-of-order odom
+    pub_odom.publish(odom_msg(newest + 0.01, 9.0, frame="robot1/odom"))                        # wrong odom frame
+
+    expected = {"cloud frame": 1, "scan rejected": 3, "no pose": 1, "bad points": 1, "odom": 1, "odom frame": 1}
+    reply: dict[str, str] = {}
+
+    def drops_counted() -> bool:
+        future = client.call_async(Trigger.Request())
+        ros_node.spin_until(future.done, 5.0)
+        reply["message"] = future.result().message if future.done() else ""
+        return all(f"'{key}': {n}" in reply["message"] for key, n in expected.items())
+
+    assert client.wait_for_service(timeout_sec=10.0)
+    assert ros_node.spin_until(drops_counted, 15.0), reply
+    assert proc.poll() is None, proc.log_path.read_text()
+    after_msg = {}
+    node.create_subscription(HeightMap, "/robot1/elevation_map", lambda m: after_msg.__setitem__("m", m), rc.MAP_QOS)
+    assert ros_node.spin_until(lambda: "m" in after_msg, 10.0)
+    after = rc.heightmap_from_msg(after_msg["m"])
+    np.testing.assert_array_equal(after.confidence, before.confidence)
+    # The mixed cloud's 10 good points re-measure ground cells at the same height; nothing else moved.
+    np.testing.assert_allclose(after.elevation, before.elevation, atol=1e-4)
+    log = proc.log_path.read_text()
+    assert "dropped (cloud frame" in log and "dropped (no pose" in log and "Traceback" not in log
