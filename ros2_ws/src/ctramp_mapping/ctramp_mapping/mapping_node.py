@@ -104,7 +104,12 @@ class MappingNode(Node):
         if len(self._pending) >= MAX_PENDING_CLOUDS:
             self._drop("no pose", "too many clouds waiting for odometry")
             self._pending.popleft()
-        self._pending.append(msg)
+        # Kept sorted by stamp, so a cloud far ahead of odometry does not hold back older ones.
+        stamp = rc.stamp_to_s(msg.header.stamp)
+        at = len(self._pending)
+        while at > 0 and rc.stamp_to_s(self._pending[at - 1].header.stamp) > stamp:
+            at -= 1
+        self._pending.insert(at, msg)
         self._fuse_pending(force=False)
 
     def _fuse_pending(self, force: bool) -> None:

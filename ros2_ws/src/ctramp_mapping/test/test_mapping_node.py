@@ -1,6 +1,8 @@
 """Cross-process test: the mapping node in /robot1, fed odometry + synthetic clouds from here."""
 from __future__ import annotations
 
+import ast
+
 import numpy as np
 import pytest
 
@@ -56,25 +58,38 @@ def test_node_maps_clouds_and_survives_bad_input(ros_node, spawn) -> None:
     assert ros_node.wait_for_subscriber("/robot1/odom", 15.0)
 
     world = world_points()
-    state = {"k": 0}
+    state = {"k": 0, "moving_since": None}
+
+    def x_at(k: float) -> float:
+        """Robot x: parked at 2.0 m until the node has answered, then +0.05 m per step for 20 steps."""
+        start = state["moving_since"]
+        return 2.0 if start is None else 2.0 + 0.05 * float(np.clip(k - start, 0, 20))
 
     def feed() -> None:
-        """One odometry step (robot moving +x at 0.5 m/s) and a cloud stamped between two poses."""
+        """One odometry step (0.1 s) and a cloud stamped between the last two poses."""
         k = state["k"]
         state["k"] += 1
-        pub_odom.publish(odom_msg(10.0 + 0.1 * k, 2.0 + 0.05 * k))
+        pub_odom.publish(odom_msg(10.0 + 0.1 * k, x_at(k)))
         if k >= 1:
-            stamp, x = 10.0 + 0.1 * k - 0.05, 2.0 + 0.05 * k - 0.025
+            stamp, x = 10.0 + 0.1 * k - 0.05, (x_at(k) + x_at(k - 1)) / 2
             sensor = np.array([x, 5.0, LIDAR_Z_M])
             pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, "robot1/lidar", stamp))
 
-    def mapped() -> bool:
+    def answered() -> bool:
         feed()
-        hm = got.get("elevation_map")
-        return hm is not None and rc.heightmap_from_msg(hm).confidence.sum() > 3000 and state["k"] > 12
+        return "elevation_map" in got
 
-    assert ros_node.spin_until(mapped, 30.0), proc.log_path.read_text()
-    assert ros_node.spin_until(lambda: len(got.get("trajectory", Trajectory()).x) >= 5, 10.0)
+    assert ros_node.spin_until(answered, 30.0), proc.log_path.read_text()
+    state["moving_since"] = state["k"]
+
+    def moved() -> bool:
+        feed()
+        return state["k"] > state["moving_since"] + 25
+
+    assert ros_node.spin_until(moved, 30.0)
+    assert ros_node.spin_until(
+        lambda: got["trajectory"].x[-1] > 2.9 and rc.heightmap_from_msg(got["elevation_map"]).confidence.sum() == 45 * 40
+        if "trajectory" in got else False, 10.0), proc.log_path.read_text()
 
     hm = rc.heightmap_from_msg(got["elevation_map"])
     assert hm.elevation.shape == (100, 100) and hm.resolution_m == pytest.approx(RES) and hm.frame_id == "map"
@@ -95,36 +110,44 @@ def test_node_maps_clouds_and_survives_bad_input(ros_node, spawn) -> None:
     traj = got["trajectory"]
     stamps, xy = rc.trajectory_from_msg(traj)
     assert traj.robot_id == "robot1" and traj.first_index == 0 and traj.header.frame_id == "map"
-    assert stamps[0] == pytest.approx(10.0) and xy[0] == pytest.approx([2.0, 5.0])
-    assert np.all(np.diff(xy[:, 0]) >= 0.1 - 1e-6) and np.all(np.diff(stamps) > 0)
+    assert stamps[0] >= 10.0 and xy[0] == pytest.approx([2.0, 5.0]) and xy[-1] == pytest.approx([3.0, 5.0], abs=0.06)
+    assert 9 <= len(xy) <= 11 and np.all(np.diff(xy[:, 0]) >= 0.1 - 1e-6) and np.all(np.diff(stamps) > 0)
 
     # Bad input: each is dropped and counted, the node keeps running and the map is unchanged.
     before = rc.heightmap_from_msg(got["elevation_map"])
     k = state["k"]
     newest = 10.0 + 0.1 * (k - 1)
-    sensor = np.array([2.0 + 0.05 * (k - 1), 5.0, LIDAR_Z_M])
+    sensor = np.array([x_at(k - 1), 5.0, LIDAR_Z_M])
     nan_cloud = np.full((50, 3), np.nan)
     mixed = np.vstack([world[:10] - sensor, nan_cloud, [[100.0, 0.0, 0.0]]])   # NaN + outside the map
-    pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, "robot2/lidar", newest))          # unknown frame
-    pub_cloud.publish(rc.xyz_to_pointcloud2(np.empty((0, 3)), "robot1/lidar", newest))        # empty
-    pub_cloud.publish(rc.xyz_to_pointcloud2(nan_cloud, "robot1/lidar", newest))               # all NaN
-    pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor + [0, 0, 0.5], "robot1/lidar", 10.2))  # out of order
-    pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, "robot1/lidar", newest + 60.0))  # no pose (gap)
-    pub_cloud.publish(rc.xyz_to_pointcloud2(mixed, "robot1/lidar", newest))                   # partly bad
-    pub_odom.publish(odom_msg(newest - 1.0, 0.0))                                              # out-of-order odom
-    pub_odom.publish(odom_msg(newest + 0.01, 9.0, frame="robot1/odom"))                        # wrong odom frame
 
-    expected = {"cloud frame": 1, "scan rejected": 3, "no pose": 1, "bad points": 1, "odom": 1, "odom frame": 1}
-    reply: dict[str, str] = {}
-
-    def drops_counted() -> bool:
+    def drops() -> dict[str, int]:
         future = client.call_async(Trigger.Request())
         ros_node.spin_until(future.done, 5.0)
-        reply["message"] = future.result().message if future.done() else ""
-        return all(f"'{key}': {n}" in reply["message"] for key, n in expected.items())
+        if not future.done():
+            return {}
+        return ast.literal_eval(future.result().message.split("drops ", 1)[1])
 
+    bad_inputs = [  # (what is sent, the drop counter it must raise)
+        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, "robot2/lidar", newest)), "cloud frame"),
+        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(np.empty((0, 3)), "robot1/lidar", newest)), "scan rejected"),
+        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(nan_cloud, "robot1/lidar", newest)), "scan rejected"),
+        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor + [0, 0, 0.5], "robot1/lidar", newest - 0.5)),
+         "scan rejected"),                                                           # out of order
+        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, "robot1/lidar", newest + 60.0)),
+         "no pose"),                                                                 # far past the odometry
+        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(mixed, "robot1/lidar", newest)), "bad points"),
+        (lambda: pub_odom.publish(odom_msg(newest - 1.0, 0.0)), "odom"),             # out-of-order odometry
+        (lambda: pub_odom.publish(odom_msg(newest + 0.01, 9.0, frame="robot1/odom")), "odom frame"),
+    ]
     assert client.wait_for_service(timeout_sec=10.0)
-    assert ros_node.spin_until(drops_counted, 15.0), reply
+    counts = drops()
+    for send, key in bad_inputs:
+        want = counts.get(key, 0) + 1
+        send()
+        assert ros_node.spin_until(lambda: drops().get(key, 0) >= want, 10.0), (key, counts)
+        counts = drops()
+        assert counts[key] == want, (key, counts)
     assert proc.poll() is None, proc.log_path.read_text()
     after_msg = {}
     node.create_subscription(HeightMap, "/robot1/elevation_map", lambda m: after_msg.__setitem__("m", m), rc.MAP_QOS)
@@ -135,3 +158,9 @@ def test_node_maps_clouds_and_survives_bad_input(ros_node, spawn) -> None:
     np.testing.assert_allclose(after.elevation, before.elevation, atol=1e-4)
     log = proc.log_path.read_text()
     assert "dropped (cloud frame" in log and "dropped (no pose" in log and "Traceback" not in log
+
+
+def test_bad_parameter_exits_non_zero_naming_it(spawn) -> None:
+    proc = spawn(["python", "-m", "ctramp_mapping.mapping_node", "--ros-args", "-p", "cells:=0"], name="bad_param")
+    assert proc.wait(timeout=60) == 2
+    assert "parameter cells is invalid" in proc.log_path.read_text()

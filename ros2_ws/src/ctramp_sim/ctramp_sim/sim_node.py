@@ -181,10 +181,13 @@ class SimNode(Node):
         return starts
 
     def _lidar_config(self, p: dict) -> LidarConfig:
-        checks = {"lidar_channels": p["lidar_channels"] >= 1, "lidar_horizontal_steps": p["lidar_horizontal_steps"] >= 1,
-                  "lidar_vertical_fov_deg": 0 <= p["lidar_vertical_fov_deg"] < 180, "lidar_rate_hz": p["lidar_rate_hz"] > 0,
+        checks = {"lidar_channels": p["lidar_channels"] >= 1,
+                  "lidar_horizontal_steps": p["lidar_horizontal_steps"] >= 1,
+                  "lidar_vertical_fov_deg": 0 <= p["lidar_vertical_fov_deg"] < 180,
+                  "lidar_rate_hz": p["lidar_rate_hz"] > 0,
                   "lidar_range_m": p["lidar_range_m"] > LidarConfig.min_range_m,
-                  "lidar_noise_sigma_m": p["lidar_noise_sigma_m"] >= 0, "lidar_threads": p["lidar_threads"] >= 0}
+                  "lidar_noise_sigma_m": p["lidar_noise_sigma_m"] >= 0,
+                  "lidar_threads": p["lidar_threads"] >= 0}
         for name, ok in checks.items():
             _require(ok, name, f"out of range: {p[name]}")
         _require(p["lidar_channels"] * p["lidar_horizontal_steps"] <= 16383 * 4, "lidar_horizontal_steps",

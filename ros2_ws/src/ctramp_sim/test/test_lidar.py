@@ -28,12 +28,13 @@ def test_range_to_known_box():
         assert scan.stamp_s == pytest.approx(world.sim_time_s)
         assert scan.points_sensor.dtype == np.float32 and scan.points_sensor.shape[1] == 3
         p = scan.points_sensor
-        ahead = (np.abs(np.arctan2(p[:, 1], p[:, 0])) < np.radians(5)) & (np.abs(p[:, 2]) < 0.3)
+        above_ground = scan.points_map()[:, 2] > 0.05
+        ahead = (np.abs(np.arctan2(p[:, 1], p[:, 0])) < np.radians(5)) & above_ground
         assert ahead.sum() > 20
         face_x_sensor = 13.5 - scan.sensor_position[0]
         np.testing.assert_allclose(p[ahead, 0], face_x_sensor, atol=0.01)
         pm = scan.points_map()
-        ground = pm[:, 2] < 0.5
+        ground = ~((pm[:, 0] > 13.45) & (pm[:, 0] < 14.55) & (np.abs(pm[:, 1] - 15.0) < 2.05))  # not the box
         np.testing.assert_allclose(pm[ground, 2], 0.0, atol=0.01)  # flat ground at z = 0
         ranges = np.linalg.norm(p, axis=1)
         assert ranges.min() >= cfg.min_range_m - 1e-4 and ranges.max() <= cfg.max_range_m + 1e-4

@@ -67,7 +67,10 @@ class TrajectoryEncoder(nn.Module):
 
     def features(self, tokens: torch.Tensor, attention_mask: torch.Tensor) -> torch.Tensor:
         """(B, T) tokens, (B, T) mask (1 real) -> (B, d_model) masked-mean pooled features."""
-        t = tokens.shape[1]
+        # Padding is masked out everywhere, so trimming the batch to its longest real sequence
+        # changes nothing but the cost (trajectories are mostly far shorter than 250 tokens).
+        t = max(1, int(attention_mask.sum(dim=1).max()))
+        tokens, attention_mask = tokens[:, :t], attention_mask[:, :t]
         pos = torch.arange(t, device=tokens.device)
         x = self.emb_drop(self.emb_ln(self.tok_emb(tokens) + self.pos_emb(pos)))  # (B, T, D)
         pad_mask = attention_mask == 0  # (B, T) True = ignore

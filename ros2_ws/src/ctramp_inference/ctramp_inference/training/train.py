@@ -229,8 +229,9 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
     groups = param_groups(model, tcfg.weight_decay)
     optimizer = torch.optim.AdamW(groups, lr=tcfg.lr)
     drop_last = stage == "ctramp" and len(train_ds) > tcfg.batch_size
+    shuffle_gen = torch.Generator()
     loader = DataLoader(train_ds, batch_size=tcfg.batch_size, shuffle=True, drop_last=drop_last,
-                        generator=torch.Generator().manual_seed(preset.seed))
+                        generator=shuffle_gen)
 
     ckpt_path = stage_dir / "checkpoint.pt"
     start_epoch, step, best_val = 0, 0, math.inf
@@ -251,6 +252,7 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
     row: dict = {}
     for epoch in range(start_epoch, n_epochs):
         model.train()
+        shuffle_gen.manual_seed(preset.seed * 1000 + epoch)  # a resumed run sees the same order
         losses, parts_sum, n_batches = [], {}, 0
         out_of_time = False
         bar = tqdm(loader, desc=f"{stage} epoch {epoch + 1}/{n_epochs}", leave=False, disable=None)
