@@ -26,6 +26,7 @@ import numpy as np
 
 from ctramp_mapping.elevation_map import ElevationMap, ElevationMapConfig
 from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
+from ctramp_sim.costmap import obstacle_layer_from_elevation
 from ctramp_sim.datagen.bag_writer import BagWriter
 from ctramp_sim.lidar import LidarConfig
 from ctramp_sim.navigator import Navigator, NavigatorConfig
@@ -56,6 +57,7 @@ class EpisodeConfig:
     with_points: bool = False
     with_variance: bool = False            # also store the map variance layer (2x bag size)
     compress: bool = True                  # zstd MCAP chunks
+    border_wall_m: float = 0.25            # virtual obstacle along the world's edge (no terrain beyond)
 
     def validate(self) -> None:
         positive = ("sim_seconds", "lidar_rate_hz", "control_period_s", "map_update_period_s",
@@ -155,7 +157,8 @@ def run_episode(seed: int, bag_dir: Path | str, cfg: EpisodeConfig = EpisodeConf
               for k in range(cfg.n_robots)]
     lidar = LidarConfig(rate_hz=cfg.lidar_rate_hz, horizontal_steps=cfg.lidar_horizontal_steps,
                         seed=int(seed) % (2**31))
-    obstacle_gt = terrain.obstacle_mask.astype(np.int8)
+    border = _border_mask(terrain.shape, res, cfg.border_wall_m)
+    obstacle_gt = np.where(terrain.obstacle_mask | border, 1, 0).astype(np.int8)
     for r in robots:
         r.new_route()
         if cfg.costmap_source == "ground_truth":
@@ -191,7 +194,7 @@ def run_episode(seed: int, bag_dir: Path | str, cfg: EpisodeConfig = EpisodeConf
                 scans += 1
             if cfg.costmap_source == "own_map" and step % map_every == 0:
                 for r in robots:
-                    r.nav.update_elevation(r.emap.elevation, res)
+                    r.nav.update_map(_own_obstacle_grid(r.emap.elevation, res, border), res)
             if step % odom_every == 0:
                 for r in robots:
                     od = world.odometry(r.k)
@@ -223,6 +226,28 @@ def run_episode(seed: int, bag_dir: Path | str, cfg: EpisodeConfig = EpisodeConf
         goals_skipped=[r.nav.stats["skipped"] for r in robots],
         known_fraction=[round(float(r.emap.known.mean()), 4) for r in robots],
         scans=scans, messages=messages)
+
+
+def _border_mask(shape: tuple[int, int], res: float, width_m: float) -> np.ndarray:
+    """bool [j, i]: the cells within width_m of the world's edge."""
+    mask = np.zeros(shape, bool)
+    w = int(np.ceil(width_m / res)) if width_m > 0 else 0
+    if w:
+        mask[:w, :] = mask[-w:, :] = True
+        mask[:, :w] = mask[:, -w:] = True
+    return mask
+
+
+def _own_obstacle_grid(elevation: np.ndarray, res: float, border: np.ndarray) -> np.ndarray:
+    """Navigator layer from a robot's own map (1 obstacle, 0 free, -1 unknown) plus the edge wall.
+
+    Same obstacle rule as Navigator.update_elevation (> 0.6 m above the local ground); the
+    wall keeps pure pursuit from cutting a corner off the terrain, where no plan can start.
+    """
+    obstacle, unknown = obstacle_layer_from_elevation(elevation, res)
+    grid = np.where(unknown, -1, 0).astype(np.int8)
+    grid[obstacle | border] = 1
+    return grid
 
 
 def _occupancy_grid(bag: BagWriter, grid: np.ndarray, res: float, stamp_s: float):
