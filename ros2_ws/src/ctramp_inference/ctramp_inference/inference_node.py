@@ -13,14 +13,12 @@ Exit code 2 at start-up when the weights are missing, corrupt or do not match th
 """
 from __future__ import annotations
 
-import signal
 import sys
 import time
 
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -31,6 +29,7 @@ from ctramp_mapping.ros_conversions import (MAP_QOS, heightmap_from_msg, heightm
                                             occupancy_grid_msg)
 from ctramp_msgs.msg import HeightMap, PeerTrajectoryUpdate
 from nav_msgs.msg import OccupancyGrid
+from ctramp_mapping.node_runtime import run_node
 
 CONFIG_ERROR_EXIT = 2
 PEER_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -158,29 +157,9 @@ class InferenceNode(Node):
             origin_xy_m=m.origin_xy_m))
 
 
-def main(args=None) -> int:
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
-    rclpy.init(args=args)
+def main(args: list[str] | None = None) -> int:
     from ctramp_inference.predictor import ModelLoadError
-    try:
-        node = InferenceNode()
-    except (ModelLoadError, ValueError, FileNotFoundError) as exc:
-        # start-up errors (missing/corrupt/mismatched weights, bad parameters): fail fast
-        print(f"[inference] error: {exc}", file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return CONFIG_ERROR_EXIT
-    except KeyboardInterrupt:
-        rclpy.try_shutdown()
-        return 0
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
+    return run_node(InferenceNode, "ctramp-inference", args, config_errors=(ModelLoadError,))
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -13,7 +13,6 @@ publish_map (always publishes, changed or not).
 """
 from __future__ import annotations
 
-import signal
 import sys
 import time
 from collections import Counter, deque
@@ -24,7 +23,6 @@ from ctramp_msgs.msg import HeightMap, Trajectory
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import Trigger
@@ -36,6 +34,7 @@ from ctramp_mapping.mapping_config import DESCRIPTIONS, configs_from_parameters,
 from ctramp_mapping.odometry_buffer import OdometryBuffer
 from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
 from ctramp_mapping.transforms import quat_to_rotation
+from ctramp_mapping.node_runtime import run_node
 
 WARN_PERIOD_S = 5.0
 MAX_PENDING_CLOUDS = 8
@@ -190,28 +189,9 @@ class MappingNode(Node):
         self._published_traj_revision = self.trajectory.revision
 
 
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    signal.signal(signal.SIGTERM, _raise_interrupt)
-    node = None
-    try:
-        node = MappingNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:  # bad parameter
-        print(f"ctramp-mapping: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
+    return run_node(MappingNode, "ctramp-mapping", args)
 
 if __name__ == "__main__":
     sys.exit(main())

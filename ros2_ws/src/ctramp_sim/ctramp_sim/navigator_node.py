@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import sys
 from typing import Any
 
@@ -28,7 +27,6 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 
 from ctramp_mapping.ros_conversions import (MAP_QOS, SENSOR_QOS, heightmap_from_msg,
@@ -37,6 +35,7 @@ from ctramp_msgs.msg import HeightMap
 from ctramp_sim.costmap import CostmapConfig
 from ctramp_sim.navigator import NavigatorConfig, Navigator, NavState
 from ctramp_sim.pure_pursuit import PurePursuitConfig
+from ctramp_mapping.node_runtime import run_node
 
 STATUS_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                         reliability=ReliabilityPolicy.RELIABLE,
@@ -259,35 +258,15 @@ class NavigatorNode(Node):
                 "stamp_s": round(self._now_s(), 3)}
         self.status_pub.publish(String(data=json.dumps(body)))
 
+    def on_shutdown(self) -> None:
+        """Stop the robot: a final zero cmd_vel, waited for so the reliable sample gets out."""
+        self.cmd_pub.publish(Twist())
+        self.cmd_pub.wait_for_all_acked(Duration(seconds=1.0))
+        self.get_logger().info(f"navigator stopping: {self.nav.stats}")
 
-def main(args: list[str] | None = None) -> None:
-    # Own signal handling: the context must stay valid to send the final zero cmd_vel.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"flag": False}
 
-    def _request_stop(signum, frame) -> None:  # noqa: ARG001
-        stop["flag"] = True
-
-    signal.signal(signal.SIGINT, _request_stop)
-    signal.signal(signal.SIGTERM, _request_stop)
-    try:
-        node = NavigatorNode()
-    except ValueError as exc:
-        rclpy.logging.get_logger("navigator").error(f"bad parameter: {exc}")
-        rclpy.try_shutdown()
-        sys.exit(2)
-    try:
-        while rclpy.ok() and not stop["flag"]:
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.cmd_pub.publish(Twist())  # stop the robot; let the reliable sample get out
-        node.cmd_pub.wait_for_all_acked(Duration(seconds=1.0))
-        node.get_logger().info(f"navigator stopping: {node.nav.stats}")
-        node.destroy_node()
-        rclpy.try_shutdown()
-
+def main(args: list[str] | None = None) -> int:
+    return run_node(NavigatorNode, "ctramp-navigator", args)
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

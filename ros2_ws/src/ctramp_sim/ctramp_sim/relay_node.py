@@ -22,7 +22,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -30,6 +29,7 @@ from rclpy.serialization import serialize_message
 
 from ctramp_msgs.msg import PeerTrajectoryUpdate, Trajectory
 from ctramp_sim.radio import RadioConfig, RadioNetwork, Transmission
+from ctramp_mapping.node_runtime import run_node
 
 TRAJECTORY_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -191,25 +191,12 @@ class RelayNode(Node):
                          f"serialized) vs {f['heightmap_equivalent_bytes']} B as heightmaps")
         return "relay totals: " + "; ".join(lines)
 
+    def on_shutdown(self) -> None:
+        self.get_logger().info(self.summary())
 
-def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)  # installs SIGINT and SIGTERM handlers (SignalHandlerOptions.ALL)
-    try:
-        node = RelayNode()
-    except (ValueError, ParameterException) as exc:  # bad parameter value or type
-        rclpy.logging.get_logger("relay").error(str(exc))
-        rclpy.try_shutdown()
-        sys.exit(2)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        # Not the node's logger: its /rosout publisher is gone once a signal shut the context down.
-        rclpy.logging.get_logger("ctramp_relay").info(node.summary())
-        node.destroy_node()
-        rclpy.try_shutdown()
 
+def main(args: list[str] | None = None) -> int:
+    return run_node(RelayNode, "ctramp-relay", args)
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -17,7 +17,6 @@ All stamps are sim time. robotN/lidar sits at JackalSpec.lidar_offset_m in robot
 """
 from __future__ import annotations
 
-import signal
 import sys
 from dataclasses import dataclass
 
@@ -27,7 +26,6 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -43,6 +41,7 @@ from ctramp_sim.odometry import OdometryNoise, OdometryNoiseConfig
 from ctramp_sim.terrain import Terrain, TerrainConfig, generate_terrain, load_terrain
 from ctramp_sim.traversability import contains, free_mask, largest_traversable_region, sample_points
 from ctramp_sim.world import MAX_ROBOTS, PhysicsConfig, SimWorld
+from ctramp_mapping.node_runtime import run_node
 
 # name -> (default, description)
 PARAMETERS: dict[str, tuple[object, str]] = {
@@ -240,29 +239,9 @@ class SimNode(Node):
         super().destroy_node()
 
 
-def _raise_keyboard_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
 
 def main(args: list[str] | None = None) -> int:
-    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        rclpy.spin(node)
-    except (ParameterError, ParameterException) as exc:
-        rclpy.logging.get_logger("ctramp_sim").error(str(exc))
-        print(f"ctramp-sim: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
+    return run_node(SimNode, "ctramp-sim", args, config_errors=(ParameterError,))
 
 if __name__ == "__main__":
     sys.exit(main())
