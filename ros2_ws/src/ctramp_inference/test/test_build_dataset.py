@@ -31,14 +31,13 @@ def _obstacles() -> np.ndarray:
 
 def write_env(root: Path, seed: int, n_robots: int = 2, snapshots: int = 4, done: bool = True) -> Path:
     from ctramp_sim.datagen.bag_writer import BagWriter
-    from ctramp_sim.datagen.episode import _occupancy_grid
 
     path = root / f"env_{seed:06d}"
     gt = _gt(seed)
     rng = np.random.default_rng(seed)
     with BagWriter(path) as bag:
         bag.write_heightmap("/world/ground_truth", gt, RES, 0.0)
-        bag.write("/world/obstacles", "nav_msgs/msg/OccupancyGrid", _occupancy_grid(bag, _obstacles(), RES, 0.0), 0.0)
+        bag.write_occupancy_grid("/world/obstacles", _obstacles(), RES, 0.0)
         starts = rng.uniform(5, 25, (n_robots, 2))
         heading = rng.uniform(-np.pi, np.pi, n_robots)
         for s in range(1, snapshots + 1):

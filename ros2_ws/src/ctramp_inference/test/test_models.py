@@ -197,7 +197,7 @@ def test_losses_fall_on_tiny_overfit_set():
         loss.backward()
         opt.step()
         clamp_logit_scale_(clip)
-        losses.append(float(loss))
+        losses.append(float(loss.detach()))
     assert np.mean(losses[-5:]) < 0.5 * np.mean(losses[:5])
 
     model = _ensemble("vae_traj_raster")
@@ -212,5 +212,5 @@ def test_losses_fall_on_tiny_overfit_set():
         opt.zero_grad()
         loss.backward()
         opt.step()
-        losses.append(float(loss))
+        losses.append(float(loss.detach()))
     assert np.mean(losses[-5:]) < 0.6 * np.mean(losses[:5])

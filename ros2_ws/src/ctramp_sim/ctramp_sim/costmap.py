@@ -24,6 +24,7 @@ class CostmapConfig:
     soft_cost_exponent: float = 2.0      # shape of the fall-off: ((r_inf - d) / (r_inf - r_robot)) ** p
     unknown_cost: float = 0.0            # extra soft cost of unknown cells (0 = optimistic)
     unknown_is_obstacle: bool = False    # pessimistic planning through unknown space
+    border_wall_m: float = 0.0           # virtual obstacle along the grid edge: there is no terrain beyond it
 
     def validate(self) -> None:
         if self.robot_radius_m < 0.0:
@@ -36,6 +37,8 @@ class CostmapConfig:
             raise ValueError("soft_cost_max and unknown_cost must be >= 0")
         if self.soft_cost_exponent <= 0.0:
             raise ValueError(f"soft_cost_exponent must be > 0, got {self.soft_cost_exponent}")
+        if self.border_wall_m < 0.0:
+            raise ValueError(f"border_wall_m must be >= 0, got {self.border_wall_m}")
 
 
 @dataclass
@@ -143,6 +146,12 @@ def build_costmap(obstacle: np.ndarray, resolution_m: float, cfg: CostmapConfig 
     obstacle = np.asarray(obstacle, dtype=bool)
     if unknown is not None and cfg.unknown_is_obstacle:
         obstacle = obstacle | unknown
+    if cfg.border_wall_m > 0.0:
+        # a robot that leaves the map can never plan again (no terrain, no cells): wall it in
+        width = max(1, int(round(cfg.border_wall_m / resolution_m)))
+        obstacle = obstacle.copy()
+        obstacle[:width, :] = obstacle[-width:, :] = True
+        obstacle[:, :width] = obstacle[:, -width:] = True
     if obstacle.any():
         # distance (in cells, centre to centre) to the nearest obstacle cell
         src = np.where(obstacle, 0, 255).astype(np.uint8)

@@ -58,6 +58,7 @@ _PARAMS: dict[str, tuple[Any, str]] = {
     "goal_tolerance_m": (0.5, "[m] a waypoint is reached within this distance"),
     "robot_radius_m": (0.3, "[m] obstacle inflation: lethal band"),
     "inflation_radius_m": (1.0, "[m] soft cost falls to zero at this obstacle distance"),
+    "border_wall_m": (0.25, "[m] virtual obstacle along the map edge (no terrain beyond it; 0 = none)"),
     "unknown_is_obstacle": (False, "plan pessimistically through unknown cells"),
     "lookahead_m": (0.9, "[m] pure-pursuit lookahead"),
     "cruise_speed_mps": (1.0, "[m/s] forward speed on straight stretches"),
@@ -127,6 +128,7 @@ class NavigatorNode(Node):
         return NavigatorConfig(
             costmap=CostmapConfig(robot_radius_m=p["robot_radius_m"],
                                   inflation_radius_m=p["inflation_radius_m"],
+                                  border_wall_m=p["border_wall_m"],
                                   unknown_is_obstacle=p["unknown_is_obstacle"]),
             follower=PurePursuitConfig(lookahead_m=p["lookahead_m"],
                                        cruise_speed_mps=p["cruise_speed_mps"],

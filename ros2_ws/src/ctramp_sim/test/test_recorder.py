@@ -1,10 +1,9 @@
-"""ctramp-record: split bag sequences (no rclpy) and a live recording finalised on SIGINT."""
+"""ctramp-record: split bag sequences (no rclpy) and a live recording finalised on SIGINT / SIGTERM."""
 from __future__ import annotations
 
 import os
 import signal
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -67,7 +66,8 @@ def _wait_for_log(proc, text: str, ros_node, timeout_s: float = 30.0) -> bool:
 
 
 @pytest.mark.ros
-def test_recorder_finalises_bag_on_sigint(tmp_path: Path, ros_node, spawn) -> None:
+@pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM], ids=["sigint", "sigterm"])
+def test_recorder_finalises_bag_on_signal(stop_signal, tmp_path: Path, ros_node, spawn) -> None:
     from ctramp_msgs.msg import HeightMap
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
@@ -92,7 +92,7 @@ def test_recorder_finalises_bag_on_sigint(tmp_path: Path, ros_node, spawn) -> No
         chatter.publish(String(data=f"hello {k}"))
     assert _wait_for_log(proc, f"status: {n + 1} messages", ros_node), Path(proc.log_path).read_text()
 
-    os.killpg(proc.pid, signal.SIGINT)
+    os.killpg(proc.pid, stop_signal)
     assert proc.wait(timeout=30) == 0, Path(proc.log_path).read_text()
     assert (out / "metadata.yaml").is_file()
     msgs = read_all([out])

@@ -24,6 +24,7 @@ TRAJECTORY = "ctramp_msgs/msg/Trajectory"
 PEER_UPDATE = "ctramp_msgs/msg/PeerTrajectoryUpdate"
 ODOMETRY = "nav_msgs/msg/Odometry"
 POINTCLOUD2 = "sensor_msgs/msg/PointCloud2"
+OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
 
 
 def _candidate_msg_dirs() -> list[Path]:

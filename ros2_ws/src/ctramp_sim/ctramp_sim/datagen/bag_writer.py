@@ -18,8 +18,8 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.typesys.store import Typestore
 
-from ctramp_sim.datagen.bag_types import (HEIGHTMAP, ODOMETRY, POINTCLOUD2, TRAJECTORY,
-                                          ctramp_typestore)
+from ctramp_sim.datagen.bag_types import (HEIGHTMAP, OCCUPANCY_GRID, ODOMETRY, POINTCLOUD2,
+                                          TRAJECTORY, ctramp_typestore)
 
 ROSBAG2_VERSION = 9
 _ZERO = QosTime(0, 0)
@@ -63,6 +63,8 @@ class MessageFactory:
         self._Trajectory = t[TRAJECTORY]
         self._Cloud = t[POINTCLOUD2]
         self._Field = t["sensor_msgs/msg/PointField"]
+        self._Grid = t[OCCUPANCY_GRID]
+        self._GridInfo = t["nav_msgs/msg/MapMetaData"]
 
     def header(self, stamp_s: float, frame_id: str):
         ns = stamp_ns(stamp_s)
@@ -83,6 +85,18 @@ class MessageFactory:
             width=cols, height=rows, origin=origin, data=h.reshape(-1),
             variance=empty if variance is None else np.ascontiguousarray(variance, np.float32).reshape(-1),
             confidence=empty if confidence is None else np.ascontiguousarray(confidence, np.float32).reshape(-1))
+
+    def occupancy_grid(self, grid: np.ndarray, resolution_m: float, stamp_s: float,
+                       origin_xy: tuple[float, float] = (0.0, 0.0), frame_id: str = "map"):
+        """grid[j, i] int8 (100 obstacle, 0 free, -1 unknown) -> nav_msgs/OccupancyGrid."""
+        g = np.ascontiguousarray(grid, dtype=np.int8)
+        rows, cols = g.shape
+        header = self.header(stamp_s, frame_id)
+        origin = self._Pose(position=self._Point(x=float(origin_xy[0]), y=float(origin_xy[1]), z=0.0),
+                            orientation=self._Quat(x=0.0, y=0.0, z=0.0, w=1.0))
+        info = self._GridInfo(map_load_time=header.stamp, resolution=float(resolution_m), width=cols,
+                              height=rows, origin=origin)
+        return self._Grid(header=header, info=info, data=g.reshape(-1))
 
     def trajectory(self, robot_id: str, stamps_s: np.ndarray, xy: np.ndarray,
                    z: np.ndarray | None = None, first_index: int = 0, frame_id: str = "map"):
@@ -189,6 +203,9 @@ class BagWriter:
                         **kwargs) -> None:
         self.write(topic, HEIGHTMAP, self.make.heightmap(heights, resolution_m, stamp_s, **kwargs),
                    stamp_s, MAP_QOS)
+
+    def write_occupancy_grid(self, topic: str, grid: np.ndarray, resolution_m: float, stamp_s: float) -> None:
+        self.write(topic, OCCUPANCY_GRID, self.make.occupancy_grid(grid, resolution_m, stamp_s), stamp_s, MAP_QOS)
 
     def write_trajectory(self, topic: str, robot_id: str, stamps_s: np.ndarray, xy: np.ndarray,
                          stamp_s: float, z: np.ndarray | None = None) -> None:

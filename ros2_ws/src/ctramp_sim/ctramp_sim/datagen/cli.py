@@ -18,7 +18,6 @@ import os
 import shutil
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 from ctramp_sim.datagen import GENERATOR_VERSION

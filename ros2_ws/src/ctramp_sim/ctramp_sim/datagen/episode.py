@@ -99,14 +99,12 @@ class _Robot:
     """Per-robot state: navigator, elevation map, trajectory, route sampler."""
 
     def __init__(self, k: int, cfg: EpisodeConfig, terrain: Terrain, region: np.ndarray,
-                 rng: np.random.Generator) -> None:
+                 rng: np.random.Generator, lidar: LidarConfig) -> None:
         self.k, self.id, self.cfg = k, robot_id(k), cfg
         self.region, self.rng, self.res = region, rng, terrain.resolution_m
         self.nav = Navigator(NavigatorConfig(control_period_s=cfg.control_period_s))
-        tc = terrain.config or TerrainConfig()
         self.emap = ElevationMap(ElevationMapConfig(size_m=terrain.size_m, cells=terrain.shape[0],
-                                                    max_range_m=LidarConfig().max_range_m + 1.0))
-        del tc
+                                                    max_range_m=lidar.max_range_m + 1.0))
         self.traj = TrajectoryRecorder(cfg.trajectory_min_distance_m)
         self.distance_m = 0.0
         self.last_xy: tuple[float, float] | None = None
@@ -153,10 +151,10 @@ def run_episode(seed: int, bag_dir: Path | str, cfg: EpisodeConfig = EpisodeConf
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0xC7A3]))
     res = terrain.resolution_m
     starts = _sample_starts(region, cfg, rng, res)
-    robots = [_Robot(k, cfg, terrain, region, np.random.default_rng([seed, 0xC7A3, k]))
-              for k in range(cfg.n_robots)]
     lidar = LidarConfig(rate_hz=cfg.lidar_rate_hz, horizontal_steps=cfg.lidar_horizontal_steps,
                         seed=int(seed) % (2**31))
+    robots = [_Robot(k, cfg, terrain, region, np.random.default_rng([seed, 0xC7A3, k]), lidar)
+              for k in range(cfg.n_robots)]
     border = _border_mask(terrain.shape, res, cfg.border_wall_m)
     obstacle_gt = np.where(terrain.obstacle_mask | border, 1, 0).astype(np.int8)
     for r in robots:
@@ -174,9 +172,7 @@ def run_episode(seed: int, bag_dir: Path | str, cfg: EpisodeConfig = EpisodeConf
             BagWriter(bag_dir, compress=cfg.compress) as bag:
         bag.set_custom_data("ctramp.seed", str(seed))
         bag.write_heightmap("/world/ground_truth", terrain.heights, res, 0.0)
-        bag.write(
-            "/world/obstacles", "nav_msgs/msg/OccupancyGrid",
-            _occupancy_grid(bag, (terrain.obstacle_mask * 100).astype(np.int8), res, 0.0), 0.0)
+        bag.write_occupancy_grid("/world/obstacles", (terrain.obstacle_mask * 100).astype(np.int8), res, 0.0)
         for step in range(control_steps + 1):
             t = world.sim_time_s
             poses = [world.robot_pose(k) for k in range(cfg.n_robots)]
@@ -248,13 +244,3 @@ def _own_obstacle_grid(elevation: np.ndarray, res: float, border: np.ndarray) ->
     grid = np.where(unknown, -1, 0).astype(np.int8)
     grid[obstacle | border] = 1
     return grid
-
-
-def _occupancy_grid(bag: BagWriter, grid: np.ndarray, res: float, stamp_s: float):
-    t = bag.typestore.types
-    rows, cols = grid.shape
-    meta = t["nav_msgs/msg/MapMetaData"](
-        map_load_time=bag.make.header(stamp_s, "map").stamp, resolution=float(res), width=cols, height=rows,
-        origin=bag.make.heightmap(np.zeros((1, 1)), res, stamp_s).origin)
-    return t["nav_msgs/msg/OccupancyGrid"](header=bag.make.header(stamp_s, "map"), info=meta,
-                                           data=np.ascontiguousarray(grid, np.int8).reshape(-1))
