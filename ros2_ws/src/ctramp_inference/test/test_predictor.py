@@ -78,7 +78,7 @@ def test_truncated_weights_name_the_file(trained, tmp_path):
     (bad / "vae" / "obstacle.safetensors").unlink()
     with pytest.raises(ModelLoadError, match=r"obstacle\.safetensors: weights file not found"):
         MapPredictor.load(bad, "vae")
-    with pytest.raises(ModelLoadError, match=r"vae_cl.*ensemble\.json"):
+    with pytest.raises(FileNotFoundError, match=r"vae_cl.*ensemble\.json"):  # also a ModelLoadError
         MapPredictor.load(bad, "vae_cl")
 
 

@@ -18,6 +18,10 @@ class ModelLoadError(RuntimeError):
     """A model file is missing, unreadable, truncated or does not match the model."""
 
 
+class ModelFileNotFoundError(ModelLoadError, FileNotFoundError):
+    """A model file is missing (also a FileNotFoundError, so callers can treat it as 'not trained')."""
+
+
 def save_weights(module: nn.Module, path: str | Path) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -36,7 +40,7 @@ def save_json(obj: dict, path: str | Path) -> None:
 def load_json(path: str | Path) -> dict:
     path = Path(path)
     if not path.is_file():
-        raise ModelLoadError(f"{path}: model config file not found")
+        raise ModelFileNotFoundError(f"{path}: model config file not found")
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError) as exc:
@@ -46,7 +50,7 @@ def load_json(path: str | Path) -> dict:
 def read_state_dict(path: str | Path) -> dict[str, torch.Tensor]:
     path = Path(path)
     if not path.is_file():
-        raise ModelLoadError(f"{path}: weights file not found")
+        raise ModelFileNotFoundError(f"{path}: weights file not found")
     try:
         return load_file(str(path), device="cpu")
     except (SafetensorError, OSError, ValueError) as exc:
