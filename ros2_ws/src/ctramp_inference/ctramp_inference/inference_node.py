@@ -24,7 +24,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ctramp_inference.fusion import fuse_predictions, working_obstacles
 from ctramp_inference.trajectory_receiver import PeerTrajectoryReceiver
-from ctramp_mapping.layers import height_occupancy, obstacle_grid
+from ctramp_mapping.layers import ObstacleConfig, height_occupancy, obstacle_grid
 from ctramp_mapping.ros_conversions import (MAP_QOS, heightmap_from_msg, heightmap_to_msg,
                                             occupancy_grid_msg)
 from ctramp_msgs.msg import HeightMap, PeerTrajectoryUpdate
@@ -51,13 +51,20 @@ class InferenceNode(Node):
             description="[0..1] predicted cells below this confidence stay unknown in working_obstacles"))
         d("obstacle_height_m", 0.6, ParameterDescriptor(
             description="[m] height above local ground that makes an observed cell an obstacle"))
+        d("region_threshold", -1.0, ParameterDescriptor(
+            description="[0..1] fill a cell when the predicted-region probability exceeds this; "
+                        "-1 = the threshold stored with the model"))
         d("num_threads", 1, ParameterDescriptor(description="torch CPU threads"))
         p = self.get_parameter
         self.robot_id = p("robot_id").value
         self.min_period_s = float(p("min_period_s").value)
         self.min_peer_points = int(p("min_peer_points").value)
         self.working_min_conf = float(p("working_min_confidence").value)
-        self.obstacle_height_m = float(p("obstacle_height_m").value)
+        self.obstacle_cfg = ObstacleConfig(obstacle_height_m=float(p("obstacle_height_m").value))
+        rt = float(p("region_threshold").value)
+        if rt != -1.0 and not 0.0 <= rt <= 1.0:
+            raise ValueError(f"region_threshold must be -1 or in [0, 1], got {rt}")
+        self.region_threshold = None if rt == -1.0 else rt
         if self.min_period_s < 0 or not 0 <= self.working_min_conf <= 1 or self.min_peer_points < 1:
             raise ValueError("invalid parameter: min_period_s >= 0, working_min_confidence in [0, 1] "
                              "and min_peer_points >= 1 are required")
@@ -136,7 +143,7 @@ class InferenceNode(Node):
             cached = self.cache.get(peer)
             if cached is None or cached[0] != pkey:
                 xy = self.receiver.trajectory(peer)[:, :2]
-                cached = (pkey, self.predictor.predict(observed, xy))
+                cached = (pkey, self.predictor.predict(observed, xy, region_threshold=self.region_threshold))
                 self.cache[peer] = cached
             preds.append(cached[1])
         fused = fuse_predictions(observed, preds)
@@ -151,7 +158,7 @@ class InferenceNode(Node):
                                                  confidence=fused.confidence, origin_xy_m=m.origin_xy_m))
         self.pub_map.publish(occupancy_grid_msg(height_occupancy(fused.height), m.resolution_m, stamp,
                                                 origin_xy_m=m.origin_xy_m))
-        observed_obs = obstacle_grid(m.elevation, m.resolution_m, self.obstacle_height_m)
+        observed_obs = obstacle_grid(m.elevation, m.resolution_m, self.obstacle_cfg)
         self.pub_working.publish(occupancy_grid_msg(
             working_obstacles(observed_obs, fused, self.working_min_conf), m.resolution_m, stamp,
             origin_xy_m=m.origin_xy_m))

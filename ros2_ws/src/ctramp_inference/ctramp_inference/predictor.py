@@ -19,14 +19,19 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ctramp_inference.models.bundle import load_ensemble
+from ctramp_inference.models.bundle import load_ensemble, required_files
 from ctramp_inference.models.ensemble import MapCompletionEnsemble, combine_prediction
 from ctramp_inference.models.inputs import (HEIGHT_SCALE_M, map_channels, rasterize_trajectory, resample_field,
                                             resample_height)
 from ctramp_inference.models.serialization import ModelLoadError
 from ctramp_inference.tokenizer import tokenize
 
-__all__ = ["MapPredictor", "Prediction", "ModelLoadError"]
+__all__ = ["MapPredictor", "Prediction", "ModelLoadError", "required_model_files"]
+
+
+def required_model_files(method: str = "vae_cl") -> list[str]:
+    """Files (relative to the model directory) that MapPredictor.load(model_dir, method) needs."""
+    return required_files(method)
 
 
 @dataclass

@@ -23,6 +23,16 @@ from ctramp_inference.models.serialization import (ModelLoadError, load_json, lo
 FORMAT_VERSION = 1
 
 
+def required_files(method: str = "vae_cl") -> list[str]:
+    """Paths, relative to the model directory, that predicting with ``method`` reads."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    files = [f"{method}/ensemble.json", f"{method}/obstacle.safetensors", f"{method}/terrain.safetensors"]
+    if method == "vae_cl":
+        files.append(f"{method}/trajectory_encoder.safetensors")
+    return files
+
+
 def save_ctramp(model: CTrAMP, model_dir: str | Path) -> None:
     model_dir = Path(model_dir)
     save_weights(model, model_dir / "ctramp.safetensors")

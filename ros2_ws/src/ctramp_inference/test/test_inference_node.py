@@ -1,0 +1,104 @@
+"""Inference node across processes: predicts from a peer trajectory, keeps observed cells,
+fails fast with exit code 2 on missing or corrupt weights."""
+import array
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from ctramp_inference.training.configs import tiny_preset
+from ctramp_inference.training.datasets import write_synthetic_dataset
+from ctramp_inference.training.train import main as train_main
+
+pytestmark = pytest.mark.ros
+torch.set_num_threads(2)
+CELLS = 64
+RES = 30.0 / CELLS
+
+
+@pytest.fixture(scope="module")
+def model_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("infer")
+    write_synthetic_dataset(root / "data", n=8, cells=CELLS, seed=3, max_steps=100)
+    cfg = root / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(tiny_preset(32).to_dict()))
+    train_main(["--config", str(cfg), "--data", str(root / "data"), "--out", str(root / "run"),
+                "--epochs", "1"])
+    return root / "run" / "models"
+
+
+def _observed_map() -> np.ndarray:
+    h = np.full((CELLS, CELLS), np.nan, np.float32)
+    h[:, : CELLS // 3] = np.linspace(0.0, 0.3, CELLS, dtype=np.float32)[:, None]
+    return h
+
+
+def _node_cmd(model_dir, **params):
+    args = ["python", "-m", "ctramp_inference.inference_node", "--ros-args", "-r", "__ns:=/robot1",
+            "-p", "robot_id:=robot1", "-p", f"model_dir:={model_dir}"]
+    for k, v in params.items():
+        args += ["-p", f"{k}:={v}"]
+    return args
+
+
+def test_predicts_beyond_own_observations(spawn, ros_node, model_dir):
+    from ctramp_mapping.ros_conversions import MAP_QOS, heightmap_from_msg, heightmap_to_msg
+    from ctramp_msgs.msg import HeightMap, PeerTrajectoryUpdate
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    proc = spawn(_node_cmd(model_dir, region_threshold=0.0, min_period_s=0.0), name="inference")
+    got: dict[str, object] = {}
+    node = ros_node.node
+    node.create_subscription(HeightMap, "/robot1/predicted_heightmap",
+                             lambda m: got.__setitem__("height", m), MAP_QOS)
+    node.create_subscription(OccupancyGrid, "/robot1/predicted_map", lambda m: got.__setitem__("map", m), MAP_QOS)
+    node.create_subscription(OccupancyGrid, "/robot1/working_obstacles",
+                             lambda m: got.__setitem__("working", m), MAP_QOS)
+    map_pub = node.create_publisher(HeightMap, "/robot1/elevation_map", MAP_QOS)
+    peer_pub = node.create_publisher(PeerTrajectoryUpdate, "/robot1/peer_trajectories",
+                                     QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+    observed = _observed_map()
+    map_pub.publish(heightmap_to_msg(observed, RES, 1.0))
+    assert ros_node.spin_until(lambda: peer_pub.get_subscription_count() > 0, 60.0), proc.log_path.read_text()
+
+    upd = PeerTrajectoryUpdate()
+    upd.source_robot_id, upd.destination_robot_id = "robot2", "robot1"
+    upd.sequence, upd.total_points, upd.full = 0, 40, True
+    xs = np.linspace(12.0, 27.0, 40, dtype=np.float32)
+    upd.segment.robot_id = "robot2"
+    upd.segment.x = array.array("f", xs)
+    upd.segment.y = array.array("f", np.full(40, 15.0, np.float32))
+    upd.segment.stamps = array.array("d", np.linspace(0, 20, 40))
+    peer_pub.publish(upd)
+    assert ros_node.spin_until(lambda: len(got) == 3, 30.0), (sorted(got), proc.log_path.read_text())
+
+    pred = heightmap_from_msg(got["height"])
+    known = ~np.isnan(observed)
+    np.testing.assert_array_equal(pred.elevation[known], observed[known])   # observed cells win
+    predicted = ~known & ~np.isnan(pred.elevation)
+    assert predicted.sum() > 0, "no cell beyond the robot's own observations was predicted"
+    assert np.all(pred.confidence[known] == 1.0)
+    grid = np.frombuffer(got["map"].data, np.int8).reshape(CELLS, CELLS)
+    assert np.all(grid[predicted] >= 0) and np.all(grid[~known & ~predicted] == -1)
+    assert proc.poll() is None
+
+
+def test_missing_model_exits_2_naming_file(spawn, tmp_path):
+    proc = spawn(_node_cmd(tmp_path / "no_models"), name="inference_missing")
+    assert proc.wait(timeout=60) == 2
+    log = proc.log_path.read_text()
+    assert "no_models" in log and "error" in log.lower()
+
+
+def test_corrupt_weights_exit_2(spawn, model_dir, tmp_path):
+    import shutil
+
+    bad = tmp_path / "models"
+    shutil.copytree(model_dir, bad)
+    target = bad / "vae_cl" / "obstacle.safetensors"
+    target.write_bytes(target.read_bytes()[:100])
+    proc = spawn(_node_cmd(bad), name="inference_corrupt")
+    assert proc.wait(timeout=60) == 2
+    assert "obstacle.safetensors" in proc.log_path.read_text()
