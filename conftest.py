@@ -116,3 +116,27 @@ def spawn(tmp_path: Path) -> Iterator[Callable[..., subprocess.Popen]]:
     yield _spawn
     for proc in procs:
         stop_process(proc)
+
+
+TINY_MODEL_CELLS = 64
+
+
+@pytest.fixture(scope="session")
+def tiny_models(tmp_path_factory) -> Path:
+    """A model directory with all three methods trained for one epoch on synthetic data
+    (64 x 64 maps; seconds on the CPU). For tests of the nodes and the stack, not for accuracy."""
+    import torch
+    import yaml
+
+    from ctramp_inference.training.configs import tiny_preset
+    from ctramp_inference.training.datasets import write_synthetic_dataset
+    from ctramp_inference.training.train import main as train_main
+
+    torch.set_num_threads(2)
+    root = tmp_path_factory.mktemp("tiny_models")
+    write_synthetic_dataset(root / "data", n=8, cells=TINY_MODEL_CELLS, seed=3, max_steps=100)
+    cfg = root / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(tiny_preset(32).to_dict()))
+    train_main(["--config", str(cfg), "--data", str(root / "data"), "--out", str(root / "run"),
+                "--epochs", "1"])
+    return root / "run" / "models"

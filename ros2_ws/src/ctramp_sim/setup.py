@@ -28,6 +28,7 @@ setup(
             "ctramp-generate-dataset = ctramp_sim.datagen.cli:main",
             "ctramp-record = ctramp_sim.tools.recorder:main",
             "ctramp-topic = ctramp_sim.tools.topic_cli:main",
+            "ctramp-play = ctramp_sim.tools.player:main",
         ],
     },
 )

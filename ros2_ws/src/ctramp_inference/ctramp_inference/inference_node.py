@@ -120,9 +120,15 @@ class InferenceNode(Node):
             self.pending_since = time.monotonic()
 
     # ---- prediction -----------------------------------------------------------
+    def peer_points(self, peer: str):
+        """Every point received from the peer, in order; gaps (never delivered, or dropped by
+        the radio's dropout model) are skipped rather than waited for."""
+        pts, known = self.receiver.all_points(peer)
+        return pts[known]
+
     def usable_peers(self) -> list[str]:
         return [peer for peer in self.receiver.peers()
-                if len(self.receiver.trajectory(peer)) >= self.min_peer_points]
+                if self.receiver.known_count(peer) >= self.min_peer_points]
 
     def maybe_predict(self) -> None:
         if self.pending_since is None or self.map is None:
@@ -142,7 +148,7 @@ class InferenceNode(Node):
             pkey = (self.map_version, self.receiver.version(peer))
             cached = self.cache.get(peer)
             if cached is None or cached[0] != pkey:
-                xy = self.receiver.trajectory(peer)[:, :2]
+                xy = self.peer_points(peer)[:, :2]
                 cached = (pkey, self.predictor.predict(observed, xy, region_threshold=self.region_threshold))
                 self.cache[peer] = cached
             preds.append(cached[1])

@@ -4,28 +4,15 @@ import array
 
 import numpy as np
 import pytest
-import torch
-import yaml
-
-from ctramp_inference.training.configs import tiny_preset
-from ctramp_inference.training.datasets import write_synthetic_dataset
-from ctramp_inference.training.train import main as train_main
 
 pytestmark = pytest.mark.ros
-torch.set_num_threads(2)
 CELLS = 64
 RES = 30.0 / CELLS
 
 
 @pytest.fixture(scope="module")
-def model_dir(tmp_path_factory):
-    root = tmp_path_factory.mktemp("infer")
-    write_synthetic_dataset(root / "data", n=8, cells=CELLS, seed=3, max_steps=100)
-    cfg = root / "tiny.yaml"
-    cfg.write_text(yaml.safe_dump(tiny_preset(32).to_dict()))
-    train_main(["--config", str(cfg), "--data", str(root / "data"), "--out", str(root / "run"),
-                "--epochs", "1"])
-    return root / "run" / "models"
+def model_dir(tiny_models):
+    return tiny_models
 
 
 def _observed_map() -> np.ndarray:

@@ -158,7 +158,8 @@ class RelayNode(Node):
     def _tick(self) -> None:
         now = self.get_clock().now()
         stamp = now.to_msg()
-        for tx in self.network.tick(now.nanoseconds * 1e-9):
+        listening = [rid for rid, pub in self._peer_pubs.items() if pub.get_subscription_count() > 0]
+        for tx in self.network.tick(now.nanoseconds * 1e-9, listening):
             msg = update_msg(tx, stamp, self.network.config.frame_id)
             self.serialized_bytes[(tx.source_robot_id, tx.destination_robot_id)] += len(serialize_message(msg))
             self._peer_pubs[tx.destination_robot_id].publish(msg)

@@ -99,7 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robots", type=int, default=2, help="robots per environment (2..6)")
     p.add_argument("--sim-seconds", type=float, default=150.0, help="simulated seconds per environment")
     p.add_argument("--workers", type=int, default=2, help="parallel worker processes")
-    p.add_argument("--with-points", action="store_true", help="also record /robotN/points (PointCloud2, map frame)")
+    p.add_argument("--with-points", action="store_true", help="also record /robotN/points (PointCloud2 in robotN/lidar, as the live sim publishes them)")
     p.add_argument("--with-variance", action="store_true", help="store the elevation-map variance layer too")
     p.add_argument("--lidar-rate-hz", type=float, default=2.0, help="LiDAR scans per second (live: 10)")
     p.add_argument("--lidar-steps", type=int, default=360, help="LiDAR azimuth steps per revolution")

@@ -186,7 +186,8 @@ def run_episode(seed: int, bag_dir: Path | str, cfg: EpisodeConfig = EpisodeConf
                 for r, scan in zip(robots, world.scan_all()):
                     r.emap.fuse(scan.points_sensor, scan.sensor_rotation, scan.sensor_position, scan.stamp_s)
                     if cfg.with_points:
-                        bag.write_points(f"/{r.id}/points", scan.points_map(), scan.stamp_s, "map")
+                        # as the live sim publishes them: sensor frame, pose in odom (mapping adds lidar_offset)
+                        bag.write_points(f"/{r.id}/points", scan.points_sensor, scan.stamp_s, f"{r.id}/lidar")
                 scans += 1
             if cfg.costmap_source == "own_map" and step % map_every == 0:
                 for r in robots:

@@ -73,15 +73,21 @@ class RadioNetwork:
         pair = (a, b) if (a, b) in self.gates else (b, a)
         return self.gates[pair].is_open
 
-    def tick(self, now_s: float) -> list[Transmission]:
+    def tick(self, now_s: float, listening: Iterable[str] | None = None) -> list[Transmission]:
         """Update the range gates and every link at time now_s; returns the
         transmissions that reach their destination now (publish each on
-        /<destination_robot_id>/peer_trajectories)."""
+        /<destination_robot_id>/peer_trajectories).
+
+        ``listening``: the robots whose receiver is up (None = all). A link to a robot that
+        is not listening behaves as out of range, so nothing is counted as delivered to a
+        receiver that has not started yet (it gets everything at its first contact)."""
         for (a, b), gate in self.gates.items():
             gate.update(self.distance_m(a, b))
+        up = None if listening is None else set(listening)
         arrived: list[Transmission] = []
         for (src, dst), link in self.links.items():
-            arrived.extend(link.step(now_s, self.stores[src], self.in_range(src, dst)))
+            is_open = self.in_range(src, dst) and (up is None or dst in up)
+            arrived.extend(link.step(now_s, self.stores[src], is_open))
         return arrived
 
     # --- accounting -----------------------------------------------------------
