@@ -31,14 +31,16 @@ NODES = [
 def collect(module: str, cls_name: str) -> list[tuple[str, str, str]]:
     import rclpy
     from rclpy.node import Node
+    from rclpy.parameter import Parameter
 
     records: list[tuple[str, str, str]] = []
     original = Node.declare_parameter
 
     def recording(self, name, value=None, descriptor=None, ignore_override=False):
-        if name != "use_sim_time":
+        if name not in ("use_sim_time", "start_type_description_service"):
             desc = descriptor.description if descriptor is not None else ""
-            records.append((name, repr(value), desc))
+            shown = f"(unset {value.name.lower()})" if isinstance(value, Parameter.Type) else repr(value)
+            records.append((name, shown, desc))
         return original(self, name, value, descriptor, ignore_override)
 
     Node.declare_parameter = recording
@@ -53,7 +55,8 @@ def collect(module: str, cls_name: str) -> list[tuple[str, str, str]]:
     finally:
         Node.declare_parameter = original
         context.try_shutdown()
-    return records
+    names = [r[0] for r in records]
+    return [r for k, r in enumerate(records) if r[0] not in names[:k]]
 
 
 def render() -> str:

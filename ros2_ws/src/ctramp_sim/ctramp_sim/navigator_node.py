@@ -77,8 +77,8 @@ def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
 
 
 class NavigatorNode(Node):
-    def __init__(self) -> None:
-        super().__init__("navigator")
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("navigator", **kwargs)
         p = {}
         for name, (default, desc) in _PARAMS.items():
             # an empty-list default has no type: let waypoints take any array (int or float)
