@@ -1,6 +1,6 @@
 # cpu preset: trains CTrAMP + the three map-completion ensembles on 2 CPU cores in <= 90 min.
 # Measured (benchmarks/bench_train_step.py, 2 loaded cores): CTrAMP ~1.0 s/step at batch 64,
-# each VAE ensemble ~1.25-1.4 s/step at batch 32 -> 27 + 3 x 17 min = 78 min of training.
+# each VAE ensemble ~1.25-1.4 s/step at batch 32 -> 20 + 3 x 14 min = 62 min of training.
 # Budget by time: each stage stops at max_minutes (or --max-minutes) even mid-epoch.
 name: cpu
 map_cells: 128          # 256 data are 2x2-averaged (known cells only)
@@ -10,7 +10,7 @@ num_threads: 2
 bf16: false
 trajectory: {d_model: 128, n_layers: 4, n_heads: 4, d_ff: 512, dropout: 0.0, embed_dim: 128}
 map: {depth: 18, base_width: 32, embed_dim: 128, dropout: 0.0}
-ctramp_train: {batch_size: 64, lr: 5.0e-4, weight_decay: 0.1, epochs: 100, max_minutes: 27.0, warmup_steps: 50, grad_clip: 1.0}
+ctramp_train: {batch_size: 64, lr: 5.0e-4, weight_decay: 0.1, epochs: 100, max_minutes: 20.0, warmup_steps: 50, grad_clip: 1.0}
 random_subtrajectory_prob: 0.3
 ensemble:
   widths: [16, 32, 64]  # half the paper's 32/64/128
@@ -26,4 +26,4 @@ ensemble:
   min_blob_area_m2: 0.3
   observed_obstacle_threshold_m: 0.5
   finetune_trajectory: false
-vae_train: {batch_size: 32, lr: 1.0e-3, weight_decay: 1.0e-5, epochs: 100, max_minutes: 17.0, warmup_steps: 0, grad_clip: 1.0}
+vae_train: {batch_size: 32, lr: 1.0e-3, weight_decay: 1.0e-5, epochs: 100, max_minutes: 14.0, warmup_steps: 0, grad_clip: 1.0}

@@ -123,7 +123,7 @@ def test_with_points_and_ground_truth_costmap(tmp_path: Path) -> None:
         for conn, _, raw in reader.messages(connections=conns):
             cloud = reader.deserialize(raw, conn.msgtype)
             pts = np.frombuffer(bytes(cloud.data), np.float32).reshape(-1, 3)
-            assert cloud.header.frame_id == "map" and len(pts) == cloud.width > 0
+            assert cloud.header.frame_id == "robot2/lidar" and len(pts) == cloud.width > 0
             break
 
 
