@@ -38,13 +38,13 @@ def s_to_stamp(t_s: float) -> Time:
     return Time(sec=sec, nanosec=nsec)
 
 
-def _f32(values: np.ndarray) -> array.array:
+def float32_array(values: np.ndarray) -> array.array:
     out = array.array("f")
     out.frombytes(np.ascontiguousarray(values, dtype=np.float32).tobytes())
     return out
 
 
-def _f64(values: np.ndarray) -> array.array:
+def float64_array(values: np.ndarray) -> array.array:
     out = array.array("d")
     out.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
     return out
@@ -127,11 +127,11 @@ def heightmap_to_msg(elevation: np.ndarray, resolution_m: float, stamp_s: float,
     msg.width, msg.height = int(w), int(h)
     msg.origin.position.x, msg.origin.position.y = float(origin_xy_m[0]), float(origin_xy_m[1])
     msg.origin.orientation.w = 1.0
-    msg.data = _f32(elevation)
+    msg.data = float32_array(elevation)
     if variance is not None:
-        msg.variance = _f32(variance)
+        msg.variance = float32_array(variance)
     if confidence is not None:
-        msg.confidence = _f32(confidence)
+        msg.confidence = float32_array(confidence)
     return msg
 
 
@@ -197,10 +197,10 @@ def trajectory_msg(robot_id: str, stamps_s: np.ndarray, xyz: np.ndarray, frame_i
     msg.header.stamp = s_to_stamp(float(stamps_s[-1]) if len(stamps_s) else 0.0)
     msg.robot_id = robot_id
     msg.first_index = int(first_index)
-    msg.stamps = _f64(stamps_s)
-    msg.x = _f32(xyz[:, 0])
-    msg.y = _f32(xyz[:, 1])
-    msg.z = _f32(xyz[:, 2])
+    msg.stamps = float64_array(stamps_s)
+    msg.x = float32_array(xyz[:, 0])
+    msg.y = float32_array(xyz[:, 1])
+    msg.z = float32_array(xyz[:, 2])
     return msg
 
 

@@ -11,7 +11,6 @@ log at shutdown.
 """
 from __future__ import annotations
 
-import array
 import re
 import sys
 from typing import Any
@@ -28,6 +27,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import serialize_message
 
 from ctramp_msgs.msg import PeerTrajectoryUpdate, Trajectory
+from ctramp_mapping.ros_conversions import float32_array, float64_array
 from ctramp_sim.radio import RadioConfig, RadioNetwork, Transmission
 from ctramp_mapping.node_runtime import run_node
 
@@ -64,18 +64,6 @@ _PARAMS: dict[str, tuple[Any, str]] = {
 }
 
 
-def _f32(values: np.ndarray) -> array.array:
-    out = array.array("f")
-    out.frombytes(np.ascontiguousarray(values, dtype=np.float32).tobytes())
-    return out
-
-
-def _f64(values: np.ndarray) -> array.array:
-    out = array.array("d")
-    out.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
-    return out
-
-
 def update_msg(tx: Transmission, stamp: Any, frame_id: str) -> PeerTrajectoryUpdate:
     """PeerTrajectoryUpdate carrying one radio transmission."""
     msg = PeerTrajectoryUpdate()
@@ -91,7 +79,8 @@ def update_msg(tx: Transmission, stamp: Any, frame_id: str) -> PeerTrajectoryUpd
     seg.header.frame_id = frame_id
     seg.robot_id = tx.source_robot_id
     seg.first_index = tx.first_index
-    seg.stamps, seg.x, seg.y, seg.z = _f64(tx.stamps), _f32(tx.x), _f32(tx.y), _f32(tx.z)
+    seg.stamps, seg.x, seg.y, seg.z = (float64_array(tx.stamps), float32_array(tx.x),
+                                       float32_array(tx.y), float32_array(tx.z))
     return msg
 
 
