@@ -20,13 +20,14 @@ export AMENT_PREFIX_PATH="$venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export PATH="$venv/bin:$PATH"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 start=$(date +%s)
+mkdir -p "$build"
 cmake -S "$src" -B "$build" -G "Unix Makefiles" \
   -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_INSTALL_PREFIX="$venv" \
   -DCMAKE_PROJECT_INCLUDE="$root/tools/cmake/fix_wheel_include_dirs.cmake" \
   -DPython3_EXECUTABLE="$py" \
   -DPYTHON_INSTALL_DIR="${site#$venv/}" \
-  -DBUILD_TESTING=OFF > "$build.log" 2>&1 || { mkdir -p "$build"; cat "$build.log"; exit 1; }
+  -DBUILD_TESTING=OFF > "$build.log" 2>&1 || { cat "$build.log"; exit 1; }
 cmake --build "$build" -j"$(nproc)" >> "$build.log" 2>&1 || { tail -n 60 "$build.log"; exit 1; }
 cmake --install "$build" >> "$build.log" 2>&1 || { tail -n 60 "$build.log"; exit 1; }
 "$py" -c "from ctramp_msgs.msg import HeightMap, Trajectory, PeerTrajectoryUpdate" \
