@@ -257,6 +257,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--data", type=Path, help="dataset directory with manifest.json")
     p.add_argument("--split", default="test")
     p.add_argument("--model-dir", type=Path, default=None)
+    p.add_argument("--train-data", type=Path, nargs="*", default=[],
+                   help="datasets the models were trained on: fail if any test seed is in them")
     p.add_argument("--n-envs", type=int, default=200)
     p.add_argument("--samples-per-env", type=int, default=1)
     p.add_argument("--methods", nargs="+", default=list(ALL_METHODS), choices=ALL_METHODS)
@@ -287,6 +289,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         try:
             manifest = load_manifest(args.data)
             split_seeds = check_unseen(manifest, args.split)
+            for other in args.train_data:
+                seen = {int(x) for info in load_manifest(other).get("splits", {}).values()
+                        for x in info.get("seeds", [])}
+                leaked = sorted(seen & set(split_seeds))
+                if leaked:
+                    raise ValueError(f"{len(leaked)} {args.split} seeds are in {other}: {leaked[:5]}...")
             samples = select_samples(args.data, manifest, args.split, args.n_envs,
                                      args.samples_per_env, args.seed)
         except (FileNotFoundError, ValueError, KeyError) as exc:

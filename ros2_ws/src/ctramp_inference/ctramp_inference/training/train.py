@@ -255,7 +255,7 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
         shuffle_gen.manual_seed(preset.seed * 1000 + epoch)  # a resumed run sees the same order
         losses, parts_sum, n_batches = [], {}, 0
         out_of_time = False
-        bar = tqdm(loader, desc=f"{stage} epoch {epoch + 1}/{n_epochs}", leave=False, disable=None)
+        bar = tqdm(loader, desc=f"{stage} epoch {epoch + 1}/{n_epochs}", leave=False, mininterval=10.0)
         ep_t0 = time.monotonic()
         for batch in bar:
             for g in optimizer.param_groups:
