@@ -141,17 +141,20 @@ def test_live_bag_metrics(tmp_path):
         w.write_heightmap("/robot1/elevation_map", elev, 1.0, 1.0)
         w.write_heightmap("/robot1/predicted_heightmap", pred, 1.0, 2.0,
                           confidence=np.where(np.isfinite(pred), 1.0, 0.0))
+        w.write_heightmap("/robot1/elevation_map", elev, 1.0, 2.5)
         w.write_heightmap("/robot1/predicted_heightmap", elev, 1.0, 3.0)
+        w.write_heightmap("/robot1/elevation_map", elev, 1.0, 3.5)
     series = live.live_metrics(live.read_live_bag(bag))
     s = series["robot1"]
-    np.testing.assert_allclose(s.t_s, [2.0, 3.0])
-    np.testing.assert_allclose(s.information_gain, [17 / 64, 0.0])
-    np.testing.assert_allclose(s.accuracy, [1 - 0.5 / 33, 1.0])
-    np.testing.assert_allclose(s.coverage, [0.25, 0.25])
+    # one row per elevation snapshot: before any prediction, with the first, with the second
+    np.testing.assert_allclose(s.t_s, [1.0, 2.5, 3.5])
+    np.testing.assert_allclose(s.information_gain, [0.0, 17 / 64, 0.0])
+    np.testing.assert_allclose(s.accuracy, [1.0, 1 - 0.5 / 33, 1.0])
+    np.testing.assert_allclose(s.coverage, [0.25, 0.25, 0.25])
     out = tmp_path / "results"
     assert benchmark.main(["--live-bag", str(bag), "--out", str(out)]) == 0
     md = (out / "benchmark.md").read_text()
-    assert "## Live experiment" in md and "| robot1 | 2 | 0.000 | 1.000 |" in md
+    assert "## Live experiment" in md and "| robot1 | never | 1.000 | 0 | 0.000 | 1.000 |" in md
     assert (out / "live_metrics.png").stat().st_size > 0
     assert benchmark.main(["--live-bag", str(bag), "--out", str(out)]) == 0
     assert (out / "benchmark.md").read_text().count("## Live experiment") == 1

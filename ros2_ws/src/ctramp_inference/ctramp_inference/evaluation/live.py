@@ -20,6 +20,7 @@ from ctramp_inference import metrics as M
 
 GT_TOPIC = "/world/ground_truth"
 _ROBOT_TOPIC = re.compile(r"^/(robot\d+)/(elevation_map|predicted_heightmap)$")
+_PEER_TOPIC = re.compile(r"^/(robot\d+)/peer_trajectories$")
 
 
 @dataclass
@@ -35,6 +36,7 @@ class LiveRecording:
     resolution_m: float
     elevation: dict[str, list[Snapshot]] = field(default_factory=dict)
     predicted: dict[str, list[Snapshot]] = field(default_factory=dict)
+    first_contact_s: dict[str, float] = field(default_factory=dict)  # first peer trajectory received
 
 
 @dataclass
@@ -45,6 +47,7 @@ class LiveSeries:
     accuracy_predicted: np.ndarray
     coverage: np.ndarray                     # H_N / E_N of the robot's own map
     terrain_mae_m: np.ndarray
+    first_contact_s: float = float("nan")
 
 
 @dataclass
@@ -93,12 +96,17 @@ def read_live_bag(path: Path) -> LiveRecording:
     gt, res = None, None
     elevation: dict[str, list[Snapshot]] = {}
     predicted: dict[str, list[Snapshot]] = {}
+    contact: dict[str, float] = {}
     with AnyReader([path], default_typestore=store) as reader:
         conns = [c for c in reader.connections
-                 if c.topic == GT_TOPIC or _ROBOT_TOPIC.match(c.topic)]
+                 if c.topic == GT_TOPIC or _ROBOT_TOPIC.match(c.topic) or _PEER_TOPIC.match(c.topic)]
         t0 = None
         for conn, t_ns, raw in reader.messages(connections=conns):
             t0 = t_ns if t0 is None else t0
+            peer = _PEER_TOPIC.match(conn.topic)
+            if peer:
+                contact.setdefault(peer.group(1), (t_ns - t0) * 1e-9)
+                continue
             msg = reader.deserialize(raw, conn.msgtype)
             h, conf, r = heightmap_arrays(msg)
             if conn.topic == GT_TOPIC:
@@ -109,7 +117,7 @@ def read_live_bag(path: Path) -> LiveRecording:
             target.setdefault(robot, []).append(Snapshot((t_ns - t0) * 1e-9, h, conf))
     if gt is None:
         raise ValueError(f"no {GT_TOPIC} message in {path}")
-    return LiveRecording(gt, res, elevation, predicted)
+    return LiveRecording(gt, res, elevation, predicted, contact)
 
 
 def _to_shape(a: np.ndarray, shape: tuple[int, int], nearest: bool) -> np.ndarray:
@@ -120,23 +128,35 @@ def _to_shape(a: np.ndarray, shape: tuple[int, int], nearest: bool) -> np.ndarra
 
 
 def live_metrics(rec: LiveRecording) -> dict[str, LiveSeries]:
-    """Per robot, metrics of every predicted map against the newest elevation map before it."""
+    """Per robot, at every elevation-map snapshot: the robot's working map (thesis step 5: its
+    own observations, plus the newest prediction in the cells it has not observed) against the
+    ground truth. Before the first prediction the working map is the robot's own map (IG = 0),
+    so the series shows the robot before and after it meets its peer."""
     out: dict[str, LiveSeries] = {}
-    for robot, preds in sorted(rec.predicted.items()):
+    for robot in sorted(set(rec.elevation) | set(rec.predicted)):
         elev = sorted(rec.elevation.get(robot, []), key=lambda s: s.t_s)
-        times = np.array([s.t_s for s in elev])
+        preds = sorted(rec.predicted.get(robot, []), key=lambda s: s.t_s)
+        ptimes = np.array([p.t_s for p in preds])
         rows = []
-        for p in sorted(preds, key=lambda s: s.t_s):
-            k = int(np.searchsorted(times, p.t_s, side="right")) - 1
-            inp = (elev[k].height if k >= 0 else np.full(p.height.shape, np.nan, np.float32))
-            inp = _to_shape(inp, p.height.shape, nearest=True)
-            gt = _to_shape(rec.gt_height, p.height.shape, nearest=False)
-            res = rec.resolution_m * rec.gt_height.shape[1] / p.height.shape[1]
-            m = M.compute_metrics(inp, _PredictedMap(p.height, p.confidence), gt, resolution_m=res)
-            rows.append((p.t_s, m.information_gain, m.accuracy, m.accuracy_predicted,
+        for e in elev:
+            k = int(np.searchsorted(ptimes, e.t_s, side="right")) - 1
+            shape = preds[k].height.shape if k >= 0 else e.height.shape
+            inp = _to_shape(e.height, shape, nearest=True)
+            if k >= 0:
+                known = ~np.isnan(inp)
+                pred = _PredictedMap(np.where(known, inp, preds[k].height).astype(np.float32),
+                                     None if preds[k].confidence is None else
+                                     np.where(known, 1.0, preds[k].confidence).astype(np.float32))
+            else:
+                pred = _PredictedMap(inp, None)
+            gt = _to_shape(rec.gt_height, shape, nearest=False)
+            res = rec.resolution_m * rec.gt_height.shape[1] / shape[1]
+            m = M.compute_metrics(inp, pred, gt, resolution_m=res)
+            rows.append((e.t_s, m.information_gain, m.accuracy, m.accuracy_predicted,
                          m.n_observed / m.n_total, m.terrain_mae_m))
         a = np.array(rows, dtype=np.float64).reshape(-1, 6)
-        out[robot] = LiveSeries(*(a[:, c] for c in range(6)))
+        out[robot] = LiveSeries(*(a[:, c] for c in range(6)),
+                                first_contact_s=rec.first_contact_s.get(robot, float("nan")))
     return out
 
 
@@ -150,9 +170,12 @@ def plot_live(path: Path, series: dict[str, LiveSeries]) -> None:
         axes[0].plot(s.t_s, s.coverage, "--", label=f"{robot} own coverage")
         axes[1].plot(s.t_s, s.accuracy, label=f"{robot} A")
         axes[1].plot(s.t_s, s.accuracy_predicted, ":", label=f"{robot} A (pred. cells)")
+        if np.isfinite(s.first_contact_s):
+            for ax in axes:
+                ax.axvline(s.first_contact_s, color="grey", lw=0.8, ls="-.")
     axes[0].set_ylabel("fraction of cells")
     axes[1].set_ylabel("accuracy")
-    axes[1].set_xlabel("bag time [s]")
+    axes[1].set_xlabel("bag time [s] (dash-dot: first peer trajectory received)")
     for ax in axes:
         ax.legend(fontsize=7, ncol=2)
         ax.grid(alpha=0.3)
@@ -163,16 +186,23 @@ def plot_live(path: Path, series: dict[str, LiveSeries]) -> None:
 
 def live_markdown(series: dict[str, LiveSeries], png_name: str, bag: str, command: str) -> str:
     lines = ["## Live experiment", "", f"Bag `{bag}`; reproduce: `{command}`", "",
-             "| robot | predictions | final info gain | final A | mean A (pred. cells) | "
-             "final own coverage | mean terrain MAE [m] |", "|---|---|---|---|---|---|---|"]
+             "Each row of the series is the robot's working map at an elevation-map snapshot: its own "
+             "observations plus the newest prediction in unobserved cells (thesis step 5).", "",
+             "| robot | first contact [s] | A before contact | snapshots after | final info gain | final A | "
+             "mean A (pred. cells) | final own coverage | mean terrain MAE [m] |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for robot, s in series.items():
         if len(s.t_s) == 0:
-            lines.append(f"| {robot} | 0 | n/a | n/a | n/a | n/a | n/a |")
+            lines.append(f"| {robot} | n/a | n/a | 0 | n/a | n/a | n/a | n/a | n/a |")
             continue
+        before = s.t_s < s.first_contact_s if np.isfinite(s.first_contact_s) else np.ones(len(s.t_s), bool)
+        a_before = f"{s.accuracy[before][-1]:.3f}" if before.any() else "n/a"
+        contact = f"{s.first_contact_s:.1f}" if np.isfinite(s.first_contact_s) else "never"
         with np.errstate(all="ignore"):
             mean_ap = np.nanmean(s.accuracy_predicted) if np.isfinite(s.accuracy_predicted).any() else np.nan
             mean_mae = np.nanmean(s.terrain_mae_m) if np.isfinite(s.terrain_mae_m).any() else np.nan
-        lines.append(f"| {robot} | {len(s.t_s)} | {s.information_gain[-1]:.3f} | {s.accuracy[-1]:.3f} | "
+        lines.append(f"| {robot} | {contact} | {a_before} | {int((~before).sum())} | "
+                     f"{s.information_gain[-1]:.3f} | {s.accuracy[-1]:.3f} | "
                      f"{mean_ap:.3f} | {s.coverage[-1]:.3f} | {mean_mae:.3f} |")
     lines += ["", f"![live metrics]({png_name})", ""]
     return "\n".join(lines)
