@@ -18,6 +18,7 @@ All stamps are sim time. robotN/lidar sits at JackalSpec.lidar_offset_m in robot
 from __future__ import annotations
 
 import sys
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -139,6 +140,8 @@ class SimNode(Node):
             self.create_subscription(Twist, f"/{name}/cmd_vel", lambda msg, k=k: self._on_cmd_vel(k, msg), 10)
         self.truth_pub.publish(conv.heightmap_to_msg(self.terrain.heights, self.terrain.resolution_m, 0.0))
         rtf = float(p["real_time_factor"])
+        self.rtf = rtf
+        self._wall0: float | None = None
         period = self.tick_s / rtf if rtf > 0 else 0.001
         # A wall (steady) clock: with use_sim_time the node clock would wait on our own /clock.
         self._timer = self.create_timer(period, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -213,7 +216,27 @@ class SimNode(Node):
         self.robots[k].last_cmd_s = self.world.sim_time_s
         self.robots[k].stopped = False
 
+    MAX_CATCH_UP_TICKS = 5
+
     def _tick(self) -> None:
+        """Locked to real time, step as many ticks as the wall clock asks for (a late timer or a
+        slow LiDAR tick is caught up instead of lost); at most MAX_CATCH_UP_TICKS per call, and
+        when even that cannot keep up the schedule is re-anchored rather than spiralling."""
+        if self.rtf <= 0:
+            self._step_one_tick()
+            return
+        now = time.monotonic()
+        if self._wall0 is None:
+            self._wall0 = now - self._next_tick_s / self.rtf
+        target_s = (now - self._wall0) * self.rtf
+        n = 0
+        while self._next_tick_s + self.tick_s <= target_s + 1e-9 and n < self.MAX_CATCH_UP_TICKS:
+            self._step_one_tick()
+            n += 1
+        if n == self.MAX_CATCH_UP_TICKS:
+            self._wall0 = time.monotonic() - self._next_tick_s / self.rtf
+
+    def _step_one_tick(self) -> None:
         self._next_tick_s += self.tick_s
         self.world.step_until(self._next_tick_s)
         now = self.world.sim_time_s
