@@ -21,6 +21,8 @@ from sensor_msgs.msg import PointCloud2, PointField
 
 from ctramp_msgs.msg import HeightMap
 
+from ctramp_mapping.ros_conversions import float32_array  # one float32 packer for all packages
+
 # Maps: late subscribers still get the last one (nav2's LatchedPublisherQoS).
 LATCHED_MAP_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -144,12 +146,6 @@ class GridArrays:
     frame_id: str
 
 
-def _f32(a: np.ndarray) -> array.array:
-    out = array.array("f")
-    out.frombytes(np.ascontiguousarray(a, np.float32).tobytes())
-    return out
-
-
 def heightmap_to_msg(heights: np.ndarray, resolution_m: float, stamp_s: float, frame_id: str = "map",
                      variance: np.ndarray | None = None, confidence: np.ndarray | None = None,
                      origin_xy: tuple[float, float] = (0.0, 0.0)) -> HeightMap:
@@ -167,11 +163,11 @@ def heightmap_to_msg(heights: np.ndarray, resolution_m: float, stamp_s: float, f
     msg.height, msg.width = h.shape
     msg.origin.position.x, msg.origin.position.y = float(origin_xy[0]), float(origin_xy[1])
     msg.origin.orientation.w = 1.0
-    msg.data = _f32(h)
+    msg.data = float32_array(h)
     if variance is not None:
-        msg.variance = _f32(variance)
+        msg.variance = float32_array(variance)
     if confidence is not None:
-        msg.confidence = _f32(confidence)
+        msg.confidence = float32_array(confidence)
     return msg
 
 
