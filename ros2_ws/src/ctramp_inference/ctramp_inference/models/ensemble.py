@@ -40,10 +40,8 @@ METHODS = ("vae", "vae_cl", "vae_traj_raster")
 
 
 @dataclass
-class EnsembleConfig:
-    method: str = "vae_cl"
-    map_cells: int = 128
-    size_m: float = 30.0
+class EnsembleSettings:
+    """The fields shared by the three methods (a preset's ``ensemble:`` block)."""
     widths: list[int] = field(default_factory=lambda: [16, 32, 64])
     latent_channels: int = 64
     latent_coords: bool = True
@@ -57,6 +55,14 @@ class EnsembleConfig:
     min_blob_area_m2: float = 0.3
     observed_obstacle_threshold_m: float = 0.5
     finetune_trajectory: bool = False
+
+
+@dataclass
+class EnsembleConfig(EnsembleSettings):
+    """EnsembleSettings plus what each training stage sets: method, map size, trajectory encoder."""
+    method: str = "vae_cl"
+    map_cells: int = 128
+    size_m: float = 30.0
     trajectory: TrajectoryEncoderConfig | None = None
 
     def __post_init__(self) -> None:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import yaml
 
+from ctramp_inference.models.ensemble import EnsembleSettings
 from ctramp_inference.models.map_encoder import MapEncoderConfig
 from ctramp_inference.models.trajectory_encoder import TrajectoryEncoderConfig
 
@@ -30,24 +31,6 @@ class StageTrainConfig:
     max_minutes: float = 15.0
     warmup_steps: int = 0
     grad_clip: float = 1.0
-
-
-@dataclass
-class EnsembleSettings:
-    """EnsembleConfig fields shared by the three methods (method/trajectory are set per stage)."""
-    widths: list[int] = field(default_factory=lambda: [16, 32, 64])
-    latent_channels: int = 64
-    latent_coords: bool = True
-    kl_weight: float = 0.0
-    obstacle_weight: float = 3.0
-    region_weight: float = 1.0
-    terrain_weight: float = 1.0
-    obstacle_height_m: float = 0.7
-    obstacle_threshold: float = 0.5
-    region_threshold: float = 0.5
-    min_blob_area_m2: float = 0.3
-    observed_obstacle_threshold_m: float = 0.5
-    finetune_trajectory: bool = False
 
 
 @dataclass
