@@ -6,7 +6,8 @@ SHELL := /bin/bash
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 PY := $(VENV)/bin/python
-PKGS := ros2_ws/src/ctramp_mapping ros2_ws/src/ctramp_sim ros2_ws/src/ctramp_inference
+# Every Python package in the workspace (ctramp_msgs is CMake, built by tools/build_msgs.sh).
+PKGS := $(sort $(filter-out %/ctramp_msgs,$(patsubst %/setup.py,%,$(wildcard ros2_ws/src/ctramp_*/setup.py))))
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from ctramp_inference.data.build_dataset import main as build_main
-from ctramp_sim.datagen.cli import main as generate_main
+from ctramp_datasets.cli import main as generate_main
 
 
 def one_run(root: Path, first_seed: int, opts) -> dict:

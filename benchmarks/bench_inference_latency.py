@@ -35,7 +35,8 @@ def main() -> int:
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    from ctramp_mapping.ros_conversions import MAP_QOS, heightmap_to_msg
+    from ctramp_common.conversions import heightmap_to_msg
+    from ctramp_common.qos import MAP_QOS
     from ctramp_msgs.msg import PeerTrajectoryUpdate, HeightMap
     from ctramp_sim.terrain import TerrainConfig, generate_terrain
     from nav_msgs.msg import OccupancyGrid

@@ -18,7 +18,7 @@ import numpy as np
 
 from ctramp_mapping.elevation_map import ElevationMap, ElevationMapConfig
 from ctramp_mapping.layers import height_occupancy, obstacle_grid
-from ctramp_mapping.transforms import quat_to_rotation, yaw_to_quat
+from ctramp_common.transforms import quat_to_rotation, yaw_to_quat
 
 
 def synthetic_scan(rng: np.random.Generator, sensor_z_m: float = 0.42, n_rings: int = 16,
@@ -60,7 +60,7 @@ def bench_fuse(cells: int, size_m: float, runs: int) -> float:
 
 
 def bench_layers(cells: int, size_m: float, runs: int) -> float:
-    from ctramp_mapping.ros_conversions import heightmap_to_msg, occupancy_grid_msg
+    from ctramp_common.conversions import heightmap_to_msg, occupancy_grid_msg
 
     rng = np.random.default_rng(1)
     res = size_m / cells

@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from ctramp_sim.costmap import CostmapConfig, build_costmap
-from ctramp_sim.planner import plan
+from ctramp_navigation.costmap import CostmapConfig, build_costmap
+from ctramp_navigation.planner import plan
 
 
 def random_obstacles(cells: int, rng: np.random.Generator, n_rect: int = 40) -> np.ndarray:

@@ -17,7 +17,7 @@ import numpy as np
 
 from ctramp_sim.lidar import LidarConfig
 from ctramp_sim.terrain import TerrainConfig, generate_terrain
-from ctramp_sim.traversability import largest_traversable_region, sample_points
+from ctramp_navigation.traversability import largest_traversable_region, sample_points
 from ctramp_sim.world import PhysicsConfig, SimWorld
 
 

@@ -102,16 +102,16 @@ def build_specs(args) -> list[ChildSpec]:
         specs.append(ChildSpec(f"mapping.{rid}", [py, "-m", "ctramp_mapping.mapping_node",
                                                   *ros_args(f"/{rid}", common, pf)], restartable=True))
         if not args.no_sim:
-            specs.append(ChildSpec(f"navigator.{rid}", [py, "-m", "ctramp_sim.navigator_node", *ros_args(
+            specs.append(ChildSpec(f"navigator.{rid}", [py, "-m", "ctramp_navigation.navigator_node", *ros_args(
                 f"/{rid}", {**common, "seed": args.seed * 10 + k}, pf)], restartable=True))
         if not args.no_inference:
             specs.append(ChildSpec(f"inference.{rid}", [py, "-m", "ctramp_inference.inference_node", *ros_args(
                 f"/{rid}", {**common, "model_dir": str(args.model_dir)}, pf)], restartable=True))
-    specs.append(ChildSpec("relay", [py, "-m", "ctramp_sim.relay_node", *ros_args(None, {
+    specs.append(ChildSpec("relay", [py, "-m", "ctramp_relay.relay_node", *ros_args(None, {
         "use_sim_time": sim_time, "robot_ids": robots, "comm_range_m": float(args.comm_range)}, pf)],
         restartable=False))
     if args.record is not None:
-        specs.append(ChildSpec("recorder", [py, "-m", "ctramp_sim.tools.recorder", "--all",
+        specs.append(ChildSpec("recorder", [py, "-m", "ctramp_tools.recorder", "--all",
                                             "--output", str(args.record)], restartable=False, order=1))
     return specs
 

@@ -8,7 +8,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 @pytest.fixture(scope="module")
 def recorded_bag(tmp_path_factory):
-    from ctramp_sim.datagen.episode import EpisodeConfig, run_episode
+    from ctramp_datasets.episode import EpisodeConfig, run_episode
 
     out = tmp_path_factory.mktemp("replay") / "env_000005"
     cfg = EpisodeConfig(n_robots=2, sim_seconds=24.0, lidar_rate_hz=5.0, with_points=True)
@@ -17,13 +17,14 @@ def recorded_bag(tmp_path_factory):
 
 
 def test_replayed_bag_drives_mapping_and_inference(spawn, ros_node, recorded_bag, tiny_models):
-    from ctramp_mapping.ros_conversions import MAP_QOS, heightmap_from_msg
+    from ctramp_common.conversions import heightmap_from_msg
+    from ctramp_common.qos import MAP_QOS
     from ctramp_msgs.msg import HeightMap
 
     for rid in ("robot1", "robot2"):
         spawn(["python", "-m", "ctramp_mapping.mapping_node", "--ros-args", "-r", f"__ns:=/{rid}",
                "-p", f"robot_id:={rid}", "-p", "use_sim_time:=true"], name=f"mapping_{rid}")
-    spawn(["python", "-m", "ctramp_sim.relay_node", "--ros-args", "-p", "use_sim_time:=true",
+    spawn(["python", "-m", "ctramp_relay.relay_node", "--ros-args", "-p", "use_sim_time:=true",
            "-p", "robot_ids:=[robot1,robot2]", "-p", "comm_range_m:=60.0"], name="relay")
     inference = spawn(["python", "-m", "ctramp_inference.inference_node", "--ros-args", "-r", "__ns:=/robot1",
                        "-p", "robot_id:=robot1", "-p", f"model_dir:={tiny_models}", "-p", "use_sim_time:=true",
@@ -37,7 +38,7 @@ def test_replayed_bag_drives_mapping_and_inference(spawn, ros_node, recorded_bag
                                and node.count_subscribers("/robot1/peer_trajectories") > 0, 60.0)
 
     topics = [f"/{r}/{t}" for r in ("robot1", "robot2") for t in ("odom", "points")]
-    player = spawn(["python", "-m", "ctramp_sim.tools.player", str(recorded_bag), "--clock", "--rate", "2.0",
+    player = spawn(["python", "-m", "ctramp_tools.player", str(recorded_bag), "--clock", "--rate", "2.0",
                     "--topics", *topics], name="player")
     assert ros_node.spin_until(lambda: player.poll() is not None, 90.0), player.log_path.read_text()
     assert player.returncode == 0, player.log_path.read_text()

@@ -28,7 +28,8 @@ def _alive(pid: int) -> bool:
 
 
 def test_stack_predicts_and_stops_cleanly(tmp_path, ros_node, tiny_models):
-    from ctramp_mapping.ros_conversions import MAP_QOS, occupancy_grid_to_array
+    from ctramp_common.conversions import occupancy_grid_to_array
+    from ctramp_common.qos import MAP_QOS
     from nav_msgs.msg import OccupancyGrid
 
     params = tmp_path / "params.yaml"

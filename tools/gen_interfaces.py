@@ -22,8 +22,8 @@ END = "<!-- PARAMETERS:END -->"
 NODES = [
     ("ctramp_sim.sim_node", "SimNode", "sim (global)"),
     ("ctramp_mapping.mapping_node", "MappingNode", "mapping (per robot, /robotN)"),
-    ("ctramp_sim.navigator_node", "NavigatorNode", "navigator (per robot, /robotN)"),
-    ("ctramp_sim.relay_node", "RelayNode", "relay (global)"),
+    ("ctramp_navigation.navigator_node", "NavigatorNode", "navigator (per robot, /robotN)"),
+    ("ctramp_relay.relay_node", "RelayNode", "relay (global)"),
     ("ctramp_inference.inference_node", "InferenceNode", "inference (per robot, /robotN)"),
 ]
 

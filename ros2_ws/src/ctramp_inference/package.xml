@@ -3,18 +3,25 @@
 <package format="3">
   <name>ctramp_inference</name>
   <version>0.1.0</version>
-  <description>CTrAMP contrastive trajectory-map pretraining, VAE map completion, metrics, evaluation and the inference node.</description>
+  <description>CTrAMP contrastive trajectory-map pretraining, VAE map completion, dataset building, training, metrics, evaluation and the inference node.</description>
   <maintainer email="dev@ctramp-ros.invalid">CTrAMP-ROS developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>ctramp_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ctramp_common</exec_depend>
   <exec_depend>ctramp_mapping</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>ctramp_relay</exec_depend>
+  <exec_depend>ctramp_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-torch-pip</exec_depend>
+  <exec_depend>python3-safetensors-pip</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -1,3 +1,5 @@
+# The standard ament_python setup.py. colcon runs each package's own copy in its folder, so the
+# shape repeats across packages by design (duplicate-code reports list these pairs).
 from glob import glob
 
 from setuptools import find_packages, setup

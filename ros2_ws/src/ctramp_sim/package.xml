@@ -3,19 +3,19 @@
 <package format="3">
   <name>ctramp_sim</name>
   <version>0.1.0</version>
-  <description>PyBullet world of Jackal robots on diamond-square terrain: terrain generator, LiDAR, odometry, waypoint navigation, the range-gated trajectory relay and dataset generation.</description>
+  <description>PyBullet world of Jackal robots on diamond-square terrain: terrain generator, Jackal model, 3D LiDAR, odometry noise and the sim node.</description>
   <maintainer email="dev@ctramp-ros.invalid">CTrAMP-ROS developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ctramp_common</exec_depend>
   <exec_depend>ctramp_msgs</exec_depend>
-  <exec_depend>ctramp_mapping</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>ctramp_navigation</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-pybullet-pip</exec_depend>

@@ -1,3 +1,5 @@
+# The standard ament_python setup.py. colcon runs each package's own copy in its folder, so the
+# shape repeats across packages by design (duplicate-code reports list these pairs).
 from glob import glob
 
 from setuptools import find_packages, setup
@@ -8,6 +10,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    package_data={package_name: ["urdf/*.urdf"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -23,12 +26,6 @@ setup(
     entry_points={
         "console_scripts": [
             "ctramp-sim = ctramp_sim.sim_node:main",
-            "ctramp-navigator = ctramp_sim.navigator_node:main",
-            "ctramp-relay = ctramp_sim.relay_node:main",
-            "ctramp-generate-dataset = ctramp_sim.datagen.cli:main",
-            "ctramp-record = ctramp_sim.tools.recorder:main",
-            "ctramp-topic = ctramp_sim.tools.topic_cli:main",
-            "ctramp-play = ctramp_sim.tools.player:main",
         ],
     },
 )

@@ -16,23 +16,19 @@ from __future__ import annotations
 import sys
 import time
 
-import numpy as np
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ctramp_inference.fusion import fuse_predictions, working_obstacles
-from ctramp_inference.trajectory_receiver import PeerTrajectoryReceiver
+from ctramp_relay.trajectory_receiver import PeerTrajectoryReceiver
 from ctramp_mapping.layers import ObstacleConfig, height_occupancy, obstacle_grid
-from ctramp_mapping.ros_conversions import (MAP_QOS, heightmap_from_msg, heightmap_to_msg,
-                                            occupancy_grid_msg)
+from ctramp_common.conversions import heightmap_from_msg, heightmap_to_msg, occupancy_grid_msg
+from ctramp_common.qos import MAP_QOS, PEER_QOS
 from ctramp_msgs.msg import HeightMap, PeerTrajectoryUpdate
 from nav_msgs.msg import OccupancyGrid
-from ctramp_mapping.node_runtime import run_node
+from ctramp_common.node_runtime import run_node
 
 CONFIG_ERROR_EXIT = 2
-PEER_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class InferenceNode(Node):

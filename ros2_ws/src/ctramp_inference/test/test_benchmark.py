@@ -127,7 +127,7 @@ def test_target_check_pass_and_fail_logic(tmp_path):
 
 
 def test_live_bag_metrics(tmp_path):
-    bw = pytest.importorskip("ctramp_sim.datagen.bag_writer")
+    bw = pytest.importorskip("ctramp_datasets.bag_writer")
     gt = np.zeros((8, 8), np.float32)
     gt[:, 4:] = 1.0                                          # range 1 m
     elev = np.full((8, 8), np.nan, np.float32)

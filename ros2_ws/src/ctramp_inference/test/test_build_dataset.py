@@ -30,7 +30,7 @@ def _obstacles() -> np.ndarray:
 
 
 def write_env(root: Path, seed: int, n_robots: int = 2, snapshots: int = 4, done: bool = True) -> Path:
-    from ctramp_sim.datagen.bag_writer import BagWriter
+    from ctramp_datasets.bag_writer import BagWriter
 
     path = root / f"env_{seed:06d}"
     gt = _gt(seed)

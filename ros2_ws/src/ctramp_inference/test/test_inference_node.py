@@ -30,7 +30,8 @@ def _node_cmd(model_dir, **params):
 
 
 def test_predicts_beyond_own_observations(spawn, ros_node, model_dir):
-    from ctramp_mapping.ros_conversions import MAP_QOS, heightmap_from_msg, heightmap_to_msg
+    from ctramp_common.conversions import heightmap_from_msg, heightmap_to_msg
+    from ctramp_common.qos import MAP_QOS
     from ctramp_msgs.msg import HeightMap, PeerTrajectoryUpdate
     from nav_msgs.msg import OccupancyGrid
     from rclpy.qos import QoSProfile, ReliabilityPolicy

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ctramp_mapping.layers import ObstacleConfig, obstacle_grid
-from ctramp_mapping.transforms import is_rotation
+from ctramp_common.transforms import is_rotation
 
 
 @dataclass(frozen=True)

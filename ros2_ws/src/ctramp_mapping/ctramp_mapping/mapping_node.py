@@ -18,23 +18,22 @@ import time
 from collections import Counter, deque
 
 import numpy as np
-import rclpy
 from ctramp_msgs.msg import HeightMap, Trajectory
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import Trigger
 
-from ctramp_mapping import ros_conversions as rc
+from ctramp_common import conversions as rc
+from ctramp_common.qos import MAP_QOS, SENSOR_QOS
 from ctramp_mapping.elevation_map import ElevationMap
 from ctramp_mapping.layers import height_occupancy, obstacle_grid
 from ctramp_mapping.mapping_config import DESCRIPTIONS, configs_from_parameters, parameter_defaults
 from ctramp_mapping.odometry_buffer import OdometryBuffer
 from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
-from ctramp_mapping.transforms import quat_to_rotation
-from ctramp_mapping.node_runtime import run_node
+from ctramp_common.transforms import quat_to_rotation
+from ctramp_common.node_runtime import run_node
 
 WARN_PERIOD_S = 5.0
 MAX_PENDING_CLOUDS = 8
@@ -61,12 +60,12 @@ class MappingNode(Node):
         self._published_traj_revision = -1
         self._scans_since_publish = 0
 
-        self.pub_height = self.create_publisher(HeightMap, "elevation_map", rc.MAP_QOS)
-        self.pub_map = self.create_publisher(OccupancyGrid, "map", rc.MAP_QOS)
-        self.pub_obstacles = self.create_publisher(OccupancyGrid, "obstacles", rc.MAP_QOS)
-        self.pub_traj = self.create_publisher(Trajectory, "trajectory", rc.MAP_QOS)
-        self.create_subscription(PointCloud2, "points", self._on_cloud, rc.SENSOR_QOS)
-        self.create_subscription(Odometry, "odom", self._on_odom, rc.SENSOR_QOS)
+        self.pub_height = self.create_publisher(HeightMap, "elevation_map", MAP_QOS)
+        self.pub_map = self.create_publisher(OccupancyGrid, "map", MAP_QOS)
+        self.pub_obstacles = self.create_publisher(OccupancyGrid, "obstacles", MAP_QOS)
+        self.pub_traj = self.create_publisher(Trajectory, "trajectory", MAP_QOS)
+        self.create_subscription(PointCloud2, "points", self._on_cloud, SENSOR_QOS)
+        self.create_subscription(Odometry, "odom", self._on_odom, SENSOR_QOS)
         self.create_service(Trigger, "publish_map", self._on_publish_service)
         if self.cfg.publish_rate_hz > 0:
             self.create_timer(1.0 / self.cfg.publish_rate_hz, self._on_map_timer)
@@ -168,9 +167,10 @@ class MappingNode(Node):
                                                     confidence=known.astype(np.float32),
                                                     frame_id=cfg.map_frame, origin_xy_m=origin))
         self.pub_map.publish(rc.occupancy_grid_msg(height_occupancy(emap.elevation, cfg.height_max_m),
-                                                   res, stamp, cfg.map_frame, origin))
+                                                   res, stamp, frame_id=cfg.map_frame, origin_xy_m=origin))
         obstacles = obstacle_grid(emap.elevation, res, self.obstacle_cfg)
-        self.pub_obstacles.publish(rc.occupancy_grid_msg(obstacles, res, stamp, cfg.map_frame, origin))
+        self.pub_obstacles.publish(rc.occupancy_grid_msg(obstacles, res, stamp, frame_id=cfg.map_frame,
+                                                         origin_xy_m=origin))
         self._published_revision = emap.revision
         self._scans_since_publish = 0
 
@@ -185,7 +185,8 @@ class MappingNode(Node):
         if self.trajectory.revision == self._published_traj_revision or len(self.trajectory) == 0:
             return
         self.pub_traj.publish(rc.trajectory_msg(self.cfg.robot_id, self.trajectory.stamps,
-                                                self.trajectory.xyz, self.cfg.map_frame, 0))
+                                                self.trajectory.xyz, frame_id=self.cfg.map_frame,
+                                                first_index=0))
         self._published_traj_revision = self.trajectory.revision
 
 

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ctramp_mapping.transforms import slerp
+from ctramp_common.transforms import slerp
 
 
 @dataclass(frozen=True)

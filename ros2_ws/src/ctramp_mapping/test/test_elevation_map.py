@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ctramp_mapping.elevation_map import ElevationMap, ElevationMapConfig
-from ctramp_mapping.transforms import quat_to_rotation, yaw_to_quat
+from ctramp_common.transforms import quat_to_rotation, yaw_to_quat
 
 EYE = np.eye(3)
 

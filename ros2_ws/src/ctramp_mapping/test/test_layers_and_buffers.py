@@ -9,7 +9,7 @@ from ctramp_mapping.layers import (ObstacleConfig, height_occupancy, local_groun
                                    window_cells)
 from ctramp_mapping.odometry_buffer import OdometryBuffer, OdometryBufferConfig
 from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
-from ctramp_mapping.transforms import quat_to_rotation, slerp, yaw_to_quat
+from ctramp_common.transforms import quat_to_rotation, slerp, yaw_to_quat
 
 
 def test_height_occupancy_encoding() -> None:

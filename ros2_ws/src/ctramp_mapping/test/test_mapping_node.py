@@ -24,7 +24,7 @@ def world_points() -> np.ndarray:
 
 def odom_msg(stamp_s: float, x_m: float, frame: str = "map"):
     from nav_msgs.msg import Odometry
-    from ctramp_mapping.ros_conversions import s_to_stamp
+    from ctramp_common.conversions import s_to_stamp
     msg = Odometry()
     msg.header.frame_id = frame
     msg.header.stamp = s_to_stamp(stamp_s)
@@ -40,7 +40,8 @@ def test_node_maps_clouds_and_survives_bad_input(ros_node, spawn) -> None:
     from sensor_msgs.msg import PointCloud2
     from std_srvs.srv import Trigger
 
-    from ctramp_mapping import ros_conversions as rc
+    from ctramp_common import conversions as rc
+    from ctramp_common.qos import MAP_QOS
 
     proc = spawn(["python", "-m", "ctramp_mapping.mapping_node", "--ros-args", "-r", "__ns:=/robot1",
                   "-p", "robot_id:=robot1", "-p", "size_m:=10.0", "-p", "cells:=100",
@@ -50,7 +51,7 @@ def test_node_maps_clouds_and_survives_bad_input(ros_node, spawn) -> None:
     got: dict[str, object] = {}
     for topic, typ in (("map", OccupancyGrid), ("elevation_map", HeightMap), ("obstacles", OccupancyGrid),
                        ("trajectory", Trajectory)):
-        node.create_subscription(typ, f"/robot1/{topic}", lambda m, t=topic: got.__setitem__(t, m), rc.MAP_QOS)
+        node.create_subscription(typ, f"/robot1/{topic}", lambda m, t=topic: got.__setitem__(t, m), MAP_QOS)
     pub_odom = node.create_publisher(Odometry, "/robot1/odom", 10)
     pub_cloud = node.create_publisher(PointCloud2, "/robot1/points", 10)
     client = node.create_client(Trigger, "/robot1/publish_map")
@@ -73,7 +74,7 @@ def test_node_maps_clouds_and_survives_bad_input(ros_node, spawn) -> None:
         if k >= 1:
             stamp, x = 10.0 + 0.1 * k - 0.05, (x_at(k) + x_at(k - 1)) / 2
             sensor = np.array([x, 5.0, LIDAR_Z_M])
-            pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, "robot1/lidar", stamp))
+            pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, frame_id="robot1/lidar", stamp_s=stamp))
 
     def answered() -> bool:
         feed()
@@ -129,14 +130,14 @@ def test_node_maps_clouds_and_survives_bad_input(ros_node, spawn) -> None:
         return ast.literal_eval(future.result().message.split("drops ", 1)[1])
 
     bad_inputs = [  # (what is sent, the drop counter it must raise)
-        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, "robot2/lidar", newest)), "cloud frame"),
-        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(np.empty((0, 3)), "robot1/lidar", newest)), "scan rejected"),
-        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(nan_cloud, "robot1/lidar", newest)), "scan rejected"),
-        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor + [0, 0, 0.5], "robot1/lidar", newest - 0.5)),
+        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, frame_id="robot2/lidar", stamp_s=newest)), "cloud frame"),
+        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(np.empty((0, 3)), frame_id="robot1/lidar", stamp_s=newest)), "scan rejected"),
+        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(nan_cloud, frame_id="robot1/lidar", stamp_s=newest)), "scan rejected"),
+        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor + [0, 0, 0.5], frame_id="robot1/lidar", stamp_s=newest - 0.5)),
          "scan rejected"),                                                           # out of order
-        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, "robot1/lidar", newest + 60.0)),
+        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, frame_id="robot1/lidar", stamp_s=newest + 60.0)),
          "no pose"),                                                                 # far past the odometry
-        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(mixed, "robot1/lidar", newest)), "bad points"),
+        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(mixed, frame_id="robot1/lidar", stamp_s=newest)), "bad points"),
         (lambda: pub_odom.publish(odom_msg(newest - 1.0, 0.0)), "odom"),             # out-of-order odometry
         (lambda: pub_odom.publish(odom_msg(newest + 0.01, 9.0, frame="robot1/odom")), "odom frame"),
     ]
@@ -150,7 +151,7 @@ def test_node_maps_clouds_and_survives_bad_input(ros_node, spawn) -> None:
         assert counts[key] == want, (key, counts)
     assert proc.poll() is None, proc.log_path.read_text()
     after_msg = {}
-    node.create_subscription(HeightMap, "/robot1/elevation_map", lambda m: after_msg.__setitem__("m", m), rc.MAP_QOS)
+    node.create_subscription(HeightMap, "/robot1/elevation_map", lambda m: after_msg.__setitem__("m", m), MAP_QOS)
     assert ros_node.spin_until(lambda: "m" in after_msg, 10.0)
     after = rc.heightmap_from_msg(after_msg["m"])
     np.testing.assert_array_equal(after.confidence, before.confidence)

@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 
 sim = pytest.importorskip("ctramp_sim.world")
-from ctramp_sim.costmap import CostmapConfig, build_costmap  # noqa: E402
+from ctramp_navigation.costmap import CostmapConfig, build_costmap  # noqa: E402
 from ctramp_sim.lidar import LidarConfig  # noqa: E402
-from ctramp_sim.planner import plan  # noqa: E402
-from ctramp_sim.pure_pursuit import PurePursuit  # noqa: E402
+from ctramp_navigation.planner import plan  # noqa: E402
+from ctramp_navigation.pure_pursuit import PurePursuit  # noqa: E402
 from ctramp_sim.terrain import TerrainConfig, generate_terrain  # noqa: E402
-from ctramp_sim.traversability import largest_traversable_region, sample_points  # noqa: E402
+from ctramp_navigation.traversability import largest_traversable_region, sample_points  # noqa: E402
 
 from ctramp_mapping.elevation_map import ElevationMap, ElevationMapConfig  # noqa: E402
 from ctramp_mapping.layers import obstacle_mask  # noqa: E402

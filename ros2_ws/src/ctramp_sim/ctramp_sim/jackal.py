@@ -23,6 +23,7 @@ LIDAR_LINK = "lidar_link"
 
 @dataclass(frozen=True)
 class JackalSpec:
+    # duplicate-code: a field list; the same shape as other configs, data not logic
     length_m: float = 0.508
     width_m: float = 0.430
     height_m: float = 0.250

@@ -10,29 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-
-def quaternion_to_rotation(q_xyzw: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation matrix of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = (float(c) for c in q_xyzw)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def yaw_quaternion(yaw_rad: float) -> np.ndarray:
-    return np.array([0.0, 0.0, np.sin(yaw_rad / 2), np.cos(yaw_rad / 2)])
-
-
-def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a * b for (x, y, z, w) quaternions."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array([aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw,
-                     aw * bw - ax * bx - ay * by - az * bz])
+from ctramp_common.transforms import quat_to_rotation, quaternion_multiply, yaw_to_quat
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,7 +24,7 @@ class Pose3D:
         return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
     def rotation(self) -> np.ndarray:
-        return quaternion_to_rotation(self.quaternion_xyzw)
+        return quat_to_rotation(self.quaternion_xyzw)
 
     def xy_yaw(self) -> tuple[float, float, float]:
         return float(self.position[0]), float(self.position[1]), self.yaw
@@ -105,6 +83,6 @@ class OdometryNoise:
         position = sample.pose.position.copy()
         position[:2] += self._drift_xy + self._rng.normal(0.0, self.cfg.position_sigma_m, 2)
         d_yaw = self._drift_yaw + float(self._rng.normal(0.0, self.cfg.yaw_sigma_rad))
-        q = quaternion_multiply(yaw_quaternion(d_yaw), sample.pose.quaternion_xyzw)
+        q = quaternion_multiply(yaw_to_quat(d_yaw), sample.pose.quaternion_xyzw)
         linear = sample.twist.linear_body + self._rng.normal(0.0, self.cfg.velocity_sigma_m_s, 3)
         return OdomSample(sample.stamp_s, Pose3D(position, q), Twist3D(linear, sample.twist.angular_body))

@@ -22,68 +22,25 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import PointCloud2
 
+from ctramp_common import conversions as conv
+from ctramp_common.node_runtime import run_node
+from ctramp_common.qos import CLOCK_QOS, MAP_QOS, SENSOR_QOS
+from ctramp_common.transforms import rotation_to_quat
 from ctramp_msgs.msg import HeightMap
-from ctramp_sim import ros_conversions as conv
 from ctramp_sim.jackal import JackalSpec
-from ctramp_sim.lidar import LidarConfig
-from ctramp_sim.odometry import OdometryNoise, OdometryNoiseConfig
-from ctramp_sim.terrain import Terrain, TerrainConfig, generate_terrain, load_terrain
-from ctramp_sim.traversability import contains, free_mask, largest_traversable_region, sample_points
-from ctramp_sim.world import MAX_ROBOTS, PhysicsConfig, SimWorld
-from ctramp_mapping.node_runtime import run_node
-
-# name -> (default, description)
-PARAMETERS: dict[str, tuple[object, str]] = {
-    "seed": (0, "terrain and start-pose seed (used when terrain_file is empty)"),
-    "terrain_file": ("", "terrain .png or .npy (with .json sidecar); empty = generate from seed"),
-    "size_m": (30.0, "edge length of the generated world [m]"),
-    "cells": (256, "cells per edge of the generated terrain"),
-    "obstacle_density": (0.12, "fraction of generated cells that are obstacles"),
-    "num_robots": (1, f"number of Jackals, 1..{MAX_ROBOTS}"),
-    "start_poses": (None, "flat x, y, yaw per robot [m, m, rad] (doubles); unset = sample free starts"),
-    "start_separation_m": (2.0, "minimum distance between sampled start poses [m]"),
-    "lidar_channels": (16, "LiDAR channels over the vertical field of view"),
-    "lidar_vertical_fov_deg": (30.0, "LiDAR vertical field of view, symmetric [deg]"),
-    "lidar_horizontal_steps": (360, "LiDAR azimuth steps per revolution"),
-    "lidar_rate_hz": (10.0, "LiDAR scan rate [Hz]"),
-    "lidar_range_m": (12.0, "LiDAR maximum range [m]"),
-    "lidar_noise_sigma_m": (0.01, "LiDAR Gaussian range noise [m]"),
-    "lidar_threads": (2, "rayTestBatch threads (0 = Bullet decides)"),
-    "physics_hz": (240.0, "physics step rate [Hz]"),
-    "physics_substeps": (1, "Bullet sub-steps per physics step"),
-    "real_time_factor": (1.0, "target sim/wall speed; 0 = as fast as possible"),
-    "odom_rate_hz": (50.0, "odometry and /clock rate in sim time [Hz], >= 20"),
-    "odom_position_sigma_m": (0.0, "odometry white position noise [m]"),
-    "odom_yaw_sigma_rad": (0.0, "odometry white yaw noise [rad]"),
-    "odom_drift_m_per_sqrt_m": (0.0, "odometry x/y random-walk drift [m per sqrt(m) travelled]"),
-    "odom_yaw_drift_rad_per_sqrt_m": (0.0, "odometry yaw random-walk drift [rad per sqrt(m) travelled]"),
-    "cmd_vel_timeout_s": (1.0, "stop a robot after this much sim time without cmd_vel; 0 = never"),
-    "gui": (False, "open the pybullet GUI"),
-}
-
-
-class ParameterError(ValueError):
-    def __init__(self, name: str, message: str) -> None:
-        super().__init__(f"invalid parameter '{name}': {message}")
-        self.name = name
-
-
-def _require(ok: bool, name: str, message: str) -> None:
-    if not ok:
-        raise ParameterError(name, message)
-
+from ctramp_sim.odometry import OdometryNoise
+from ctramp_sim.sim_config import (PARAMETERS, ParameterError, check_run_parameters, lidar_config_from_parameters,
+                                   odometry_noise_config, start_poses_from_parameters, terrain_from_parameters)
+from ctramp_sim.world import SimWorld
 
 @dataclass
 class _RobotIo:
@@ -103,40 +60,29 @@ class SimNode(Node):
             value = Parameter.Type.DOUBLE_ARRAY if default is None else default  # None: typed, no default
             self.declare_parameter(name, value, ParameterDescriptor(description=text))
         p = {name: self.get_parameter_or(name, Parameter(name, value=None)).value for name in PARAMETERS}
-        self.terrain = self._make_terrain(p)
-        starts = self._start_poses(p, self.terrain)
-        self.lidar_cfg = self._lidar_config(p)
-        _require(p["physics_hz"] > 0, "physics_hz", "must be > 0")
-        _require(p["physics_substeps"] >= 1, "physics_substeps", "must be >= 1")
-        _require(p["real_time_factor"] >= 0, "real_time_factor", "must be >= 0")
-        _require(p["odom_rate_hz"] >= 20, "odom_rate_hz", "must be >= 20")
-        _require(p["cmd_vel_timeout_s"] >= 0, "cmd_vel_timeout_s", "must be >= 0")
-        for name in ("odom_position_sigma_m", "odom_yaw_sigma_rad", "odom_drift_m_per_sqrt_m",
-                     "odom_yaw_drift_rad_per_sqrt_m"):
-            _require(p[name] >= 0, name, "must be >= 0")
+        self.terrain = terrain_from_parameters(p)
+        starts = start_poses_from_parameters(p, self.terrain)
+        self.lidar_cfg = lidar_config_from_parameters(p)
+        physics = check_run_parameters(p)
         self.spec = JackalSpec()
-        self.world = SimWorld(self.terrain, starts, self.lidar_cfg, gui=bool(p["gui"]),
-                              physics=PhysicsConfig(physics_hz=p["physics_hz"], substeps=p["physics_substeps"]),
+        self.world = SimWorld(self.terrain, starts, self.lidar_cfg, gui=bool(p["gui"]), physics=physics,
                               spec=self.spec)
         self.tick_s = 1.0 / p["odom_rate_hz"]
         self.cmd_timeout_s = float(p["cmd_vel_timeout_s"])
         self.bad_cmd_count = 0
         self._next_tick_s = 0.0
         self._next_scan_s = 0.0
-        self.clock_pub = self.create_publisher(ClockMsg, "/clock", QoSProfile(depth=10))
-        self.truth_pub = self.create_publisher(HeightMap, "/world/ground_truth", conv.LATCHED_MAP_QOS)
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
+        self.truth_pub = self.create_publisher(HeightMap, "/world/ground_truth", MAP_QOS)
         self.robots: list[_RobotIo] = []
         for k in range(self.world.num_robots):
             name = f"robot{k + 1}"
-            noise_cfg = OdometryNoiseConfig(p["odom_position_sigma_m"], p["odom_yaw_sigma_rad"], 0.0,
-                                            p["odom_drift_m_per_sqrt_m"], p["odom_yaw_drift_rad_per_sqrt_m"],
-                                            seed=int(p["seed"]) * 10 + k)
             self.robots.append(_RobotIo(
                 name,
-                self.create_publisher(Odometry, f"/{name}/odom", conv.SENSOR_QOS),
-                self.create_publisher(PointCloud2, f"/{name}/points", conv.SENSOR_QOS),
-                self.create_publisher(PoseStamped, f"/{name}/lidar_pose", conv.SENSOR_QOS),
-                OdometryNoise(noise_cfg)))
+                self.create_publisher(Odometry, f"/{name}/odom", SENSOR_QOS),
+                self.create_publisher(PointCloud2, f"/{name}/points", SENSOR_QOS),
+                self.create_publisher(PoseStamped, f"/{name}/lidar_pose", SENSOR_QOS),
+                OdometryNoise(odometry_noise_config(p, k))))
             self.create_subscription(Twist, f"/{name}/cmd_vel", lambda msg, k=k: self._on_cmd_vel(k, msg), 10)
         self.truth_pub.publish(conv.heightmap_to_msg(self.terrain.heights, self.terrain.resolution_m, 0.0))
         rtf = float(p["real_time_factor"])
@@ -147,57 +93,6 @@ class SimNode(Node):
         self._timer = self.create_timer(period, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"{self.world.num_robots} robot(s) on a {self.terrain.size_m:.1f} m terrain, "
                                f"starts {np.round(starts, 2).tolist()}, RTF target {rtf or 'max'}")
-
-    # ------------------------------------------------------------- start-up
-    def _make_terrain(self, p: dict) -> Terrain:
-        if p["terrain_file"]:
-            try:
-                return load_terrain(p["terrain_file"])
-            except (OSError, ValueError) as exc:
-                raise ParameterError("terrain_file", f"cannot load {p['terrain_file']!r}: {exc}") from exc
-        _require(p["size_m"] > 0, "size_m", f"must be > 0, got {p['size_m']}")
-        _require(8 <= p["cells"] <= 4096, "cells", f"must be in 8..4096, got {p['cells']}")
-        _require(0 <= p["obstacle_density"] < 1, "obstacle_density", "must be in [0, 1)")
-        return generate_terrain(TerrainConfig(size_m=p["size_m"], cells=p["cells"],
-                                              obstacle_density=p["obstacle_density"]), int(p["seed"]))
-
-    def _start_poses(self, p: dict, terrain: Terrain) -> np.ndarray:
-        n = p["num_robots"]
-        _require(1 <= n <= MAX_ROBOTS, "num_robots", f"must be in 1..{MAX_ROBOTS}, got {n}")
-        flat = [float(v) for v in (p["start_poses"] or [])]
-        if not flat:
-            rng = np.random.default_rng(int(p["seed"]))
-            try:
-                xy = sample_points(largest_traversable_region(terrain), n, p["start_separation_m"], rng,
-                                   terrain.resolution_m)
-            except ValueError as exc:
-                raise ParameterError("num_robots", f"{n} robots do not fit in the free region: {exc}") from exc
-            return np.column_stack([xy, rng.uniform(-np.pi, np.pi, n)])
-        _require(len(flat) == 3 * n, "start_poses", f"needs 3 * num_robots = {3 * n} values, got {len(flat)}")
-        starts = np.asarray(flat).reshape(n, 3)
-        _require(bool(np.all(np.isfinite(starts))), "start_poses", "values must be finite")
-        free = contains(free_mask(terrain), starts[:, :2], terrain.resolution_m)
-        for k in np.flatnonzero(~free):
-            raise ParameterError("start_poses", f"robot{k + 1} at ({starts[k, 0]:.2f}, {starts[k, 1]:.2f}) is "
-                                                "inside or too close to an obstacle, or outside the world")
-        return starts
-
-    def _lidar_config(self, p: dict) -> LidarConfig:
-        checks = {"lidar_channels": p["lidar_channels"] >= 1,
-                  "lidar_horizontal_steps": p["lidar_horizontal_steps"] >= 1,
-                  "lidar_vertical_fov_deg": 0 <= p["lidar_vertical_fov_deg"] < 180,
-                  "lidar_rate_hz": p["lidar_rate_hz"] > 0,
-                  "lidar_range_m": p["lidar_range_m"] > LidarConfig.min_range_m,
-                  "lidar_noise_sigma_m": p["lidar_noise_sigma_m"] >= 0,
-                  "lidar_threads": p["lidar_threads"] >= 0}
-        for name, ok in checks.items():
-            _require(ok, name, f"out of range: {p[name]}")
-        _require(p["lidar_channels"] * p["lidar_horizontal_steps"] <= 16383 * 4, "lidar_horizontal_steps",
-                 "too many rays per scan")
-        return LidarConfig(channels=p["lidar_channels"], vertical_fov_deg=p["lidar_vertical_fov_deg"],
-                           horizontal_steps=p["lidar_horizontal_steps"], rate_hz=p["lidar_rate_hz"],
-                           max_range_m=p["lidar_range_m"], range_noise_sigma_m=p["lidar_noise_sigma_m"],
-                           num_threads=p["lidar_threads"], seed=int(p["seed"]))
 
     # ------------------------------------------------------------- running
     def _on_cmd_vel(self, k: int, msg: Twist) -> None:
@@ -240,31 +135,31 @@ class SimNode(Node):
         self._next_tick_s += self.tick_s
         self.world.step_until(self._next_tick_s)
         now = self.world.sim_time_s
-        stamp = conv.stamp_to_msg(now)
+        stamp = conv.s_to_stamp(now)
         self.clock_pub.publish(ClockMsg(clock=stamp))
         for k, io in enumerate(self.robots):
             if self.cmd_timeout_s > 0 and not io.stopped and now - io.last_cmd_s > self.cmd_timeout_s:
                 self.world.set_cmd_vel(k, 0.0, 0.0)
                 io.stopped = True
             odom = io.noise.apply(self.world.odometry(k))
-            io.odom_pub.publish(conv.odometry_msg(now, "map", f"{io.name}/base_link", odom.pose.position,
-                                                  odom.pose.quaternion_xyzw, odom.twist.linear_body,
-                                                  odom.twist.angular_body))
+            io.odom_pub.publish(conv.odometry_msg(
+                odom.pose.position, odom.pose.quaternion_xyzw, odom.twist.linear_body, odom.twist.angular_body,
+                frame_id="map", child_frame_id=f"{io.name}/base_link", stamp_s=now))
         if now >= self._next_scan_s - 1e-9:
             self._next_scan_s += self.lidar_cfg.period_s
             for io, scan in zip(self.robots, self.world.scan_all()):
-                io.points_pub.publish(conv.xyz_to_pointcloud2(scan.points_sensor, now, f"{io.name}/lidar"))
-                io.pose_pub.publish(conv.pose_stamped_msg(now, "map", scan.sensor_position,
-                                                          conv.rotation_to_quaternion(scan.sensor_rotation)))
+                io.points_pub.publish(conv.xyz_to_pointcloud2(scan.points_sensor, frame_id=f"{io.name}/lidar",
+                                                               stamp_s=now))
+                io.pose_pub.publish(conv.pose_stamped_msg(scan.sensor_position, rotation_to_quat(scan.sensor_rotation),
+                                                          frame_id="map", stamp_s=now))
 
     def destroy_node(self) -> None:
         self.world.close()
         super().destroy_node()
 
-
-
 def main(args: list[str] | None = None) -> int:
     return run_node(SimNode, "ctramp-sim", args, config_errors=(ParameterError,))
+
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -21,7 +21,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-OBSTACLE_MIN_HEIGHT_M = 0.6  # thesis: move_base minimum obstacle height
+from ctramp_common.constants import OBSTACLE_MIN_HEIGHT_M
+from ctramp_navigation.traversability import estimate_ground
+
 PNG_MAX_VALUE = 65535
 METADATA_FORMAT = "ctramp-terrain-v1"
 
@@ -158,20 +160,6 @@ def generate_terrain(cfg: TerrainConfig = TerrainConfig(), seed: int = 0) -> Ter
         mask = np.zeros_like(obstacle_field, bool)
     heights = (ground + np.float32(cfg.obstacle_height_m) * mask).astype(np.float32)
     return Terrain(heights, mask, ground, cfg.resolution_m, seed, cfg)
-
-
-def estimate_ground(heights: np.ndarray, resolution_m: float, window_m: float = 8.0) -> np.ndarray:
-    """Ground under obstacles by grey opening (erode then dilate) over window_m.
-
-    Used for height maps loaded from files, which carry no obstacle mask. Obstacles
-    narrower than window_m are removed; the smooth ground varies little over the window.
-    """
-    k = max(3, int(round(window_m / resolution_m)) | 1)
-    kernel = np.ones((k, k), np.uint8)
-    h = np.ascontiguousarray(heights, np.float32)
-    opened = cv2.dilate(cv2.erode(h, kernel, borderType=cv2.BORDER_REPLICATE), kernel,
-                        borderType=cv2.BORDER_REPLICATE)
-    return np.minimum(opened, h).astype(np.float32)
 
 
 def _metadata(terrain: Terrain, height_scale_m: float, height_offset_m: float, image: str) -> dict:

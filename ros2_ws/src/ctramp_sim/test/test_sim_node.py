@@ -16,7 +16,8 @@ def test_publishes_all_topics_and_obeys_cmd_vel(ros_node, spawn):
     from sensor_msgs.msg import PointCloud2
 
     from ctramp_msgs.msg import HeightMap
-    from ctramp_sim.ros_conversions import LATCHED_MAP_QOS, SENSOR_QOS, heightmap_from_msg, pointcloud2_to_xyz
+    from ctramp_common.conversions import heightmap_from_msg, pointcloud2_to_xyz
+    from ctramp_common.qos import MAP_QOS, SENSOR_QOS
 
     proc = spawn(NODE + ["-p", "num_robots:=2", "-p", "seed:=1", "-p", "real_time_factor:=2.0"], name="sim")
     got: dict[str, list] = {}
@@ -27,7 +28,7 @@ def test_publishes_all_topics_and_obeys_cmd_vel(ros_node, spawn):
     node = ros_node.node
     subs = [(Clock, "/clock", 10), (Odometry, "/robot1/odom", SENSOR_QOS), (Odometry, "/robot2/odom", SENSOR_QOS),
             (PointCloud2, "/robot1/points", SENSOR_QOS), (PointCloud2, "/robot2/points", SENSOR_QOS),
-            (PoseStamped, "/robot1/lidar_pose", SENSOR_QOS), (HeightMap, "/world/ground_truth", LATCHED_MAP_QOS)]
+            (PoseStamped, "/robot1/lidar_pose", SENSOR_QOS), (HeightMap, "/world/ground_truth", MAP_QOS)]
     for msg_type, topic, qos in subs:
         node.create_subscription(msg_type, topic, keep(topic), qos)
     cmd_pub = node.create_publisher(Twist, "/robot1/cmd_vel", 10)
@@ -37,7 +38,7 @@ def test_publishes_all_topics_and_obeys_cmd_vel(ros_node, spawn):
     assert ok, f"missing {[t for t in topics if t not in got]}; log: {proc.log_path.read_text()[-2000:]}"
 
     truth = heightmap_from_msg(got["/world/ground_truth"][0])
-    assert truth.data.shape == (256, 256) and truth.frame_id == "map"
+    assert truth.elevation.shape == (256, 256) and truth.frame_id == "map"
     cloud = got["/robot1/points"][-1]
     assert cloud.header.frame_id == "robot1/lidar"
     xyz = pointcloud2_to_xyz(cloud)
@@ -85,46 +86,3 @@ def test_start_inside_obstacle_is_rejected(spawn):
     proc = spawn(NODE + ["-p", "seed:=0", "-p", f"start_poses:=[{x:.3f}, {y:.3f}, 0.0]"], name="obstacle")
     assert proc.wait(timeout=60) != 0
     assert "'start_poses'" in proc.log_path.read_text()
-
-
-# ---------------------------------------------------------------- ros_conversions (no rclpy.init needed)
-def test_pointcloud_round_trip_and_foreign_layout():
-    from sensor_msgs.msg import PointField
-
-    from ctramp_sim.ros_conversions import pointcloud2_to_xyz, xyz_to_pointcloud2
-
-    pts = np.random.default_rng(0).normal(size=(100, 3)).astype(np.float32)
-    msg = xyz_to_pointcloud2(pts, 12.5, "robot1/lidar")
-    assert msg.point_step == 12 and msg.width == 100 and len(msg.data) == 1200
-    np.testing.assert_array_equal(pointcloud2_to_xyz(msg), pts)
-    # A cloud with x, y, z, intensity (16-byte points) as other drivers publish.
-    rec = np.zeros(100, dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("i", "<f4")])
-    rec["x"], rec["y"], rec["z"] = pts.T
-    msg.fields = list(msg.fields) + [PointField(name="intensity", offset=12, datatype=PointField.FLOAT32, count=1)]
-    msg.point_step, msg.row_step, msg.data = 16, 1600, rec.tobytes()
-    np.testing.assert_array_equal(pointcloud2_to_xyz(msg), pts)
-
-
-def test_grid_and_pose_conversions():
-    from ctramp_sim import ros_conversions as conv
-    from ctramp_sim.odometry import quaternion_to_rotation
-
-    h = np.arange(12, dtype=np.float32).reshape(3, 4) / 10
-    h[1, 2] = np.nan
-    msg = conv.heightmap_to_msg(h, 0.5, 3.25, variance=h * 0 + 0.1)
-    assert (msg.width, msg.height) == (4, 3) and msg.data[1 * 4 + 2] != msg.data[1 * 4 + 2]  # NaN at j=1, i=2
-    back = conv.heightmap_from_msg(msg)
-    np.testing.assert_array_equal(back.data, h)
-    assert back.confidence is None and back.stamp_s == pytest.approx(3.25)
-    occ = conv.heights_to_occupancy(h)
-    assert occ[1, 2] == -1 and occ[2, 3] == 100 and occ[0, 1] == 10
-    np.testing.assert_array_equal(conv.occupancy_from_msg(conv.occupancy_to_msg(occ, 0.5, 0.0)), occ)
-    np.testing.assert_allclose(conv.occupancy_to_heights(occ)[0, 1], 0.1, atol=1e-6)
-    for yaw in (0.0, 1.0, 3.0, -2.5):
-        q = np.array([0.1, -0.2, np.sin(yaw / 2), np.cos(yaw / 2)])
-        q /= np.linalg.norm(q)
-        q2 = conv.rotation_to_quaternion(quaternion_to_rotation(q))
-        assert min(np.abs(q2 - q).max(), np.abs(q2 + q).max()) < 1e-9
-    odom = conv.odometry_msg(1.5, "map", "robot1/base_link", np.ones(3), np.array([0, 0, 0, 1.0]),
-                             np.array([1.0, 0, 0]), np.zeros(3))
-    assert odom.twist.twist.linear.x == 1.0 and conv.stamp_from_msg(odom.header.stamp) == pytest.approx(1.5)

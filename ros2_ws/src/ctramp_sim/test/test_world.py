@@ -4,7 +4,7 @@ import pytest
 
 from ctramp_sim.jackal import URDF_PATH, JackalSpec, jackal_urdf, skid_steer_wheel_speeds
 from ctramp_sim.terrain import Terrain, TerrainConfig, generate_terrain
-from ctramp_sim.traversability import largest_traversable_region, sample_points
+from ctramp_navigation.traversability import largest_traversable_region, sample_points
 from ctramp_sim.world import SimWorld
 
 

@@ -14,9 +14,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ctramp_common.constants import OBSTACLE_MIN_HEIGHT_M
+
 GT_TOPIC = "/world/ground_truth"
 OBSTACLE_TOPIC = "/world/obstacles"
-OBSTACLE_MIN_HEIGHT_M = 0.6
 _MAP_RE = re.compile(r"^/(robot\d+)/elevation_map$")
 _TRAJ_RE = re.compile(r"^/(robot\d+)/trajectory$")
 

@@ -63,7 +63,7 @@ class _PredictedMap:
 def typestore_with_ctramp_msgs() -> Any:
     """ROS2_JAZZY typestore with ctramp_msgs (ctramp_sim's helper when present, else the .msg files)."""
     try:
-        from ctramp_sim.datagen.bag_types import ctramp_typestore
+        from ctramp_common.bag_types import ctramp_typestore
         return ctramp_typestore()
     except ModuleNotFoundError:
         pass

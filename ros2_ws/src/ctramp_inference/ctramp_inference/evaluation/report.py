@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ctramp_inference import metrics as M  # noqa: E402
+from ctramp_inference.evaluation.analysis import per_env  # noqa: E402
 
 REPORT_NAME = "benchmark.md"
 LIVE_BEGIN, LIVE_END = "<!-- live:begin -->", "<!-- live:end -->"
@@ -93,7 +94,6 @@ def target_section(check: dict[str, Any]) -> str:
 
 def plot_per_env(path: Path, rows: Sequence[dict[str, Any]], methods: Sequence[str]) -> None:
     """Figure 5.3 style: per-environment information gain (top) and accuracy (bottom)."""
-    from ctramp_inference.evaluation.benchmark import per_env
     fig, axes = plt.subplots(2, 1, figsize=(11, 6), sharex=True)
     for name in methods:
         for ax, metric in zip(axes, ("information_gain", "accuracy")):

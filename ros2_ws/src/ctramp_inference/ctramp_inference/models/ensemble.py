@@ -42,6 +42,7 @@ METHODS = ("vae", "vae_cl", "vae_traj_raster")
 @dataclass
 class EnsembleSettings:
     """The fields shared by the three methods (a preset's ``ensemble:`` block)."""
+    # duplicate-code: a field list; the same shape as other configs, data not logic
     widths: list[int] = field(default_factory=lambda: [16, 32, 64])
     latent_channels: int = 64
     latent_coords: bool = True

@@ -18,6 +18,7 @@ _LAYOUTS = {18: ("basic", (2, 2, 2, 2)), 34: ("basic", (3, 4, 6, 3)), 50: ("bott
 
 @dataclass
 class MapEncoderConfig:
+    # duplicate-code: a field list; the same shape as other configs, data not logic
     depth: int = 18
     base_width: int = 32
     in_channels: int = 2

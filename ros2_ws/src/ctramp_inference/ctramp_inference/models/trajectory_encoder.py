@@ -21,6 +21,7 @@ from ctramp_inference.tokenizer import PAD_ID, SEQ_LEN, VOCAB_SIZE
 
 @dataclass
 class TrajectoryEncoderConfig:
+    # duplicate-code: a field list; the same shape as other configs, data not logic
     d_model: int = 128
     n_layers: int = 4
     n_heads: int = 4

@@ -62,6 +62,15 @@ def _tokenize_all(traj: np.ndarray, lengths: np.ndarray, size_m: float) -> tuple
     return np.stack([t for t, _ in toks]), np.stack([m for _, m in toks])
 
 
+def open_split(dataset_dir: Path, split: str, cells: int | None) -> tuple[float, int, dict]:
+    """(size_m, cells, the split's manifest entry); ValueError when the split is absent."""
+    manifest = load_manifest(dataset_dir)
+    info = manifest["splits"].get(split)
+    if info is None:
+        raise ValueError(f"{dataset_dir}: split {split!r} not in manifest")
+    return float(manifest["size_m"]), int(cells or manifest["map_cells"]), info
+
+
 class TripletDataset(Dataset):
     """Items: input_height, target_height (S, S) float32 NaN unknown [m], gt_obstacle (S, S) float32,
     tokens, attention_mask (250,) int64, raster (S, S) float32 (rasterized peer trajectory)."""
@@ -71,12 +80,7 @@ class TripletDataset(Dataset):
     def __init__(self, dataset_dir: str | Path, split: str, cells: int | None = None,
                  limit: int | None = None) -> None:
         dataset_dir = Path(dataset_dir)
-        manifest = load_manifest(dataset_dir)
-        self.size_m = float(manifest["size_m"])
-        self.cells = int(cells or manifest["map_cells"])
-        info = manifest["splits"].get(split)
-        if info is None:
-            raise ValueError(f"{dataset_dir}: split {split!r} not in manifest")
+        self.size_m, self.cells, info = open_split(dataset_dir, split, cells)
         data = _load_shards(dataset_dir, info["triplet_shards"], self.KEYS)
         n = data["input_height"].shape[0] if limit is None else min(limit, data["input_height"].shape[0])
         self.input_height = _resample_stack(data["input_height"][:n], self.cells)
@@ -111,12 +115,7 @@ class PairDataset(Dataset):
                  random_subtrajectory_prob: float = 0.0, min_subtrajectory_frac: float = 0.5,
                  include_subtrajectories: bool = True, limit: int | None = None, seed: int = 0) -> None:
         dataset_dir = Path(dataset_dir)
-        manifest = load_manifest(dataset_dir)
-        self.size_m = float(manifest["size_m"])
-        self.cells = int(cells or manifest["map_cells"])
-        info = manifest["splits"].get(split)
-        if info is None:
-            raise ValueError(f"{dataset_dir}: split {split!r} not in manifest")
+        self.size_m, self.cells, info = open_split(dataset_dir, split, cells)
         if not info.get("pair_shards"):
             raise ValueError(f"{dataset_dir}: split {split!r} has no pair shards (CTrAMP needs pairs)")
         data = _load_shards(dataset_dir, info["pair_shards"], self.KEYS)

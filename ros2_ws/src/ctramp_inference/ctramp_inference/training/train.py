@@ -22,9 +22,7 @@ that partial epoch is then validated, saved and counted as done.
 from __future__ import annotations
 
 import argparse
-import csv
 import math
-import random
 import sys
 import time
 from pathlib import Path
@@ -34,158 +32,17 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from ctramp_inference.evaluation.retrieval import embed_pairs, retrieval_metrics
 from ctramp_inference.models.bundle import load_ctramp, save_ctramp, save_ensemble
-from ctramp_inference.models.clip import CTrAMP, CTrAMPConfig, clamp_logit_scale_, clip_loss, param_groups
-from ctramp_inference.models.ensemble import EnsembleConfig, MapCompletionEnsemble, ensemble_loss
-from ctramp_inference.models.inputs import map_channels
+from ctramp_inference.models.clip import clamp_logit_scale_, param_groups
 from ctramp_inference.models.serialization import ModelLoadError
 from ctramp_inference.training.configs import PresetConfig, StageTrainConfig, load_preset
 from ctramp_inference.training.datasets import PairDataset, TripletDataset
+from ctramp_inference.training.run_log import MetricsLog, pick_device, seed_everything
+from ctramp_inference.training.steps import (VAL_POOL, build_ctramp, build_ensemble, ctramp_step_loss,  # noqa: F401
+                                             ensemble_inputs, ensemble_step_loss, validate_ctramp,
+                                             validate_ensemble)
 
 STAGES = ("ctramp", "vae", "vae_cl", "vae_traj_raster")
-VAL_POOL = 1000
-
-
-def seed_everything(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed)
-    torch.manual_seed(seed)
-
-
-def pick_device(name: str = "auto") -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
-
-
-def build_ctramp(preset: PresetConfig) -> CTrAMP:
-    return CTrAMP(CTrAMPConfig(trajectory=preset.trajectory, map=preset.map, map_cells=preset.map_cells,
-                               size_m=preset.size_m))
-
-
-def build_ensemble(preset: PresetConfig, method: str) -> MapCompletionEnsemble:
-    from dataclasses import asdict
-    cfg = EnsembleConfig(method=method, map_cells=preset.map_cells, size_m=preset.size_m,
-                         trajectory=preset.trajectory if method == "vae_cl" else None,
-                         **asdict(preset.ensemble))
-    return MapCompletionEnsemble(cfg)
-
-
-def ensemble_inputs(batch: dict, method: str, device: torch.device) -> tuple[torch.Tensor, dict]:
-    """Batch -> network input (B, C_in, S, S) and the kwargs for MapCompletionEnsemble.forward."""
-    x = map_channels(batch["input_height"].to(device))
-    if method == "vae_traj_raster":
-        x = torch.cat([x, batch["raster"].to(device).unsqueeze(1)], dim=1)
-    kwargs = {}
-    if method == "vae_cl":
-        kwargs = {"tokens": batch["tokens"].to(device), "attention_mask": batch["attention_mask"].to(device)}
-    return x, kwargs
-
-
-# ----------------------------------------------------------------------------- step functions
-
-def ctramp_step_loss(model: CTrAMP, batch: dict, device: torch.device, bf16: bool) -> torch.Tensor:
-    with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
-        t, m, scale = model(batch["tokens"].to(device), batch["attention_mask"].to(device),
-                            map_channels(batch["height"].to(device)))
-    return clip_loss(t, m, scale)
-
-
-def ensemble_step_loss(model: MapCompletionEnsemble, batch: dict, device: torch.device,
-                       bf16: bool) -> tuple[torch.Tensor, dict]:
-    x, kwargs = ensemble_inputs(batch, model.cfg.method, device)
-    with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
-        out = model(x, **kwargs)
-    return ensemble_loss(out, batch["input_height"].to(device), batch["target_height"].to(device),
-                         batch["gt_obstacle"].to(device), model.cfg)
-
-
-@torch.no_grad()
-def validate_ctramp(model: CTrAMP, val_ds: PairDataset, device: torch.device, batch_size: int,
-                    bf16: bool) -> dict:
-    if len(val_ds) == 0:
-        return {}
-    idx = list(range(min(len(val_ds), VAL_POOL)))
-    traj, maps = embed_pairs(model, torch.utils.data.Subset(val_ds, idx), device, batch_size, bf16)
-    metrics = retrieval_metrics(traj, maps)
-    # Validation loss at the training batch size, so it reads on the same scale as train_loss.
-    losses = [float(clip_loss(traj[i:i + batch_size], maps[i:i + batch_size], model.logit_scale.exp().cpu()))
-              for i in range(0, len(idx), batch_size) if len(idx[i:i + batch_size]) > 1]
-    return {"val_loss": float(np.mean(losses)) if losses else float("nan"),
-            "val_recall@1": metrics["traj_to_map"]["recall@1"],
-            "val_recall@1_map_to_traj": metrics["map_to_traj"]["recall@1"],
-            "val_pool": metrics["pool_size"]}
-
-
-@torch.no_grad()
-def validate_ensemble(model: MapCompletionEnsemble, val_ds: TripletDataset, device: torch.device,
-                      batch_size: int, bf16: bool) -> dict:
-    if len(val_ds) == 0:
-        return {}
-    model.eval()
-    sums: dict[str, float] = {}
-    tp = fp = fn = 0.0
-    n = 0
-    for batch in DataLoader(val_ds, batch_size=batch_size, shuffle=False):
-        x, kwargs = ensemble_inputs(batch, model.cfg.method, device)
-        with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
-            out = model(x, **kwargs)
-        loss, parts = ensemble_loss(out, batch["input_height"].to(device), batch["target_height"].to(device),
-                                    batch["gt_obstacle"].to(device), model.cfg)
-        b = x.shape[0]
-        for k, v in {"val_loss": float(loss), **{f"val_{k}": v for k, v in parts.items()}}.items():
-            sums[k] = sums.get(k, 0.0) + v * b
-        unknown = ~torch.isfinite(batch["input_height"].to(device))
-        truth = unknown & torch.isfinite(batch["target_height"].to(device))
-        pred = unknown & (torch.sigmoid(out["region_logit"]) > model.cfg.region_threshold)
-        tp += float((pred & truth).sum())
-        fp += float((pred & ~truth).sum())
-        fn += float((~pred & truth).sum())
-        n += b
-    model.train()
-    metrics = {k: v / n for k, v in sums.items()}
-    metrics["val_region_precision"] = tp / max(tp + fp, 1.0)
-    metrics["val_region_recall"] = tp / max(tp + fn, 1.0)
-    return metrics
-
-
-# ----------------------------------------------------------------------------- the loop
-
-class MetricsLog:
-    def __init__(self, path: Path, resume: bool) -> None:
-        self.path = path
-        self.rows: list[dict] = []
-        if resume and path.is_file():
-            with path.open() as f:
-                self.rows = [dict(r) for r in csv.DictReader(f)]
-
-    def append(self, row: dict) -> None:
-        self.rows.append(row)
-        keys: list[str] = []
-        for r in self.rows:
-            keys += [k for k in r if k not in keys]
-        with self.path.open("w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=keys)
-            w.writeheader()
-            w.writerows(self.rows)
-
-    def plot(self, png: Path, title: str) -> None:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(6, 4))
-        epochs = [int(r["epoch"]) for r in self.rows]
-        for key in ("train_loss", "val_loss"):
-            ys = [float(r[key]) if r.get(key) not in (None, "") else math.nan for r in self.rows]
-            ax.plot(epochs, ys, marker="o", label=key)
-        ax.set_xlabel("epoch")
-        ax.set_ylabel("loss")
-        ax.set_title(title)
-        ax.legend()
-        fig.tight_layout()
-        fig.savefig(png, dpi=100)
-        plt.close(fig)
 
 
 def _lr_at(step: int, cfg: StageTrainConfig) -> float:

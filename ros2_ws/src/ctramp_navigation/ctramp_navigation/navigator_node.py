@@ -1,0 +1,178 @@
+"""ctramp-navigator: one robot's waypoint navigator (our move_base), run in /robotN.
+
+Subscribes `odom` (pose in the map frame), its working obstacle map (`obstacles`, and
+`working_obstacles` from the inference node, preferred when newer; nav_msgs/OccupancyGrid
+100 obstacle / 0 free / -1 unknown) and, when no `waypoints` are given, /world/ground_truth
+(ctramp_msgs/HeightMap) to sample num_waypoints in the largest traversable region.
+Publishes cmd_vel at control_rate_hz, `plan` (nav_msgs/Path) on every new plan and
+`goal_status` (std_msgs/String, JSON: goal_index, goal_xy, state active|recovering|reached|
+skipped|finished|waiting, reason, counts) on every event and once a second. JSON in a String,
+because no standard message carries a waypoint goal's index, position and skip reason without
+an action server, and the topic CLI and recorder read it as is. Zero cmd_vel on shutdown.
+
+    ctramp-navigator --ros-args -r __ns:=/robot1 -p waypoints:="[5.0, 5.0, 20.0, 8.0]"
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import OccupancyGrid, Odometry, Path
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from ctramp_common.conversions import heightmap_from_msg, occupancy_grid_to_array, path_msg, stamp_to_s
+from ctramp_common.node_runtime import run_node
+from ctramp_common.qos import MAP_QOS, SENSOR_QOS, STATUS_QOS
+from ctramp_common.transforms import quat_to_yaw
+from ctramp_msgs.msg import HeightMap
+from ctramp_navigation.navigator import Navigator, NavState
+from ctramp_navigation.navigator_params import PARAMETERS, given_waypoints, navigator_config, sample_waypoints
+
+class NavigatorNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("navigator", **kwargs)
+        p = {}
+        for name, (default, desc) in PARAMETERS.items():
+            # an empty-list default has no type: let waypoints take any array (int or float)
+            descriptor = ParameterDescriptor(description=desc, dynamic_typing=default == [])
+            p[name] = self.declare_parameter(name, default, descriptor).value
+        self.p = p
+        self.nav = Navigator(navigator_config(p))  # raises ValueError naming the bad field
+        wp = given_waypoints(p)
+        self.bad_input = 0
+        self.pose: tuple[float, float, float] | None = None
+        self.pose_t = -math.inf
+        self.maps: dict[str, tuple[float, OccupancyGrid]] = {}
+        self.map_in_use: tuple[str, float] | None = None
+        self.published_plans = -1
+        self.cmd_pub = self.create_publisher(Twist, "cmd_vel", 10)
+        self.plan_pub = self.create_publisher(Path, "plan", MAP_QOS)
+        self.status_pub = self.create_publisher(String, "goal_status", STATUS_QOS)
+        self.create_subscription(Odometry, p["odom_topic"], self._on_odom, SENSOR_QOS)
+        self.create_subscription(OccupancyGrid, p["map_topic"],
+                                 lambda m: self._on_map("obstacles", m), MAP_QOS)
+        if p["working_map_topic"]:
+            self.create_subscription(OccupancyGrid, p["working_map_topic"],
+                                     lambda m: self._on_map("working", m), MAP_QOS)
+        self.gt_sub = None
+        if len(wp):
+            self.nav.set_waypoints(wp)
+        else:
+            self.gt_sub = self.create_subscription(HeightMap, p["ground_truth_topic"],
+                                                   self._on_ground_truth, MAP_QOS)
+        self.create_timer(1.0 / p["control_rate_hz"], self._on_control)
+        self.create_timer(1.0, lambda: self._publish_status(None))
+        self.get_logger().info(f"navigator up: {len(wp)} waypoints given, map "
+                               f"'{p['map_topic']}' / '{p['working_map_topic']}'")
+
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _warn(self, text: str) -> None:
+        self.bad_input += 1
+        self.get_logger().warning(f"{text} (bad inputs so far: {self.bad_input})",
+                                  throttle_duration_sec=5.0)
+
+    # ------------------------------------------------------------ callbacks
+    def _on_odom(self, msg: Odometry) -> None:
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        vals = (p.x, p.y, q.x, q.y, q.z, q.w)
+        if not all(math.isfinite(v) for v in vals) or (q.x, q.y, q.z, q.w) == (0, 0, 0, 0):
+            self._warn("odometry with a non-finite pose or zero quaternion ignored")
+            return
+        self.pose = (p.x, p.y, quat_to_yaw((q.x, q.y, q.z, q.w)))
+        self.pose_t = self._now_s()
+
+    def _on_map(self, which: str, msg: OccupancyGrid) -> None:
+        if msg.info.resolution <= 0.0 or msg.info.width * msg.info.height != len(msg.data):
+            self._warn(f"{which} map ignored: resolution {msg.info.resolution}, "
+                       f"{msg.info.width}x{msg.info.height} cells but {len(msg.data)} values")
+            return
+        self.maps[which] = (stamp_to_s(msg.header.stamp), msg)
+        # the working map (robot map + predictions) wins when it is at least as new
+        name = max(self.maps, key=lambda k: (self.maps[k][0], k == "working"))
+        stamp, chosen = self.maps[name]
+        if self.map_in_use == (name, stamp) and chosen is not msg:
+            return
+        self.map_in_use = (name, stamp)
+        o = chosen.info.origin.position
+        self.nav.update_map(occupancy_grid_to_array(chosen), chosen.info.resolution, (o.x, o.y))
+
+    def _on_ground_truth(self, msg: HeightMap) -> None:
+        try:
+            hm = heightmap_from_msg(msg)
+        except ValueError as exc:
+            self._warn(f"ground truth ignored: {exc}")
+            return
+        try:
+            xy = sample_waypoints(hm.elevation, hm.resolution_m, hm.origin_xy_m, self.p["num_waypoints"],
+                                  self.p["waypoint_min_sep_m"], self.p["seed"])
+        except ValueError as exc:
+            self._warn(f"ground truth ignored: {exc}")
+            return
+        self.nav.set_waypoints(xy)
+        self.destroy_subscription(self.gt_sub)
+        self.gt_sub = None
+        self.get_logger().info(f"sampled waypoints (seed {self.p['seed']}): "
+                               f"{np.round(xy, 2).tolist()}")
+        self._publish_status(None)
+
+    def _on_control(self) -> None:
+        now = self._now_s()
+        if self.pose is None or now - self.pose_t > self.p["odom_timeout_s"]:
+            self.cmd_pub.publish(Twist())
+            return
+        v, w = self.nav.compute_cmd(*self.pose, now)
+        cmd = Twist()
+        cmd.linear.x, cmd.angular.z = float(v), float(w)
+        self.cmd_pub.publish(cmd)
+        for ev in self.nav.pop_events():
+            self._publish_status(ev)
+        plans = self.nav.stats["plans"]
+        if plans != self.published_plans and self.nav.path is not None:
+            self.published_plans = plans
+            self.plan_pub.publish(path_msg(self.nav.path, frame_id=self.p["frame_id"],
+                                              stamp_s=self._now_s()))
+
+    # --------------------------------------------------------------- output
+    def _publish_status(self, ev) -> None:
+        nav = self.nav
+        if ev is not None:
+            state = {"goal_reached": "reached", "goal_skipped": "skipped"}.get(ev.kind, ev.kind)
+            idx, goal, reason = ev.goal_index, list(ev.goal_xy), ev.reason
+        else:
+            state = nav.state.value
+            if nav.state is NavState.IDLE and self.gt_sub is not None:
+                state = "waiting"  # for the ground truth to sample waypoints
+            elif nav.state is NavState.ACTIVE and (self.pose is None or not self.maps):
+                state = "waiting"  # for odometry or a map
+            g = nav.goal_xy
+            idx, goal, reason = nav.goal_index, (list(g) if g else None), ""
+        st = nav.stats
+        body = {"goal_index": idx, "goal_xy": goal, "state": state, "reason": reason,
+                "num_waypoints": len(nav.waypoints), "reached": st["reached"],
+                "skipped": st["skipped"], "recoveries": st["recoveries"],
+                "map": self.map_in_use[0] if self.map_in_use else None,
+                "stamp_s": round(self._now_s(), 3)}
+        self.status_pub.publish(String(data=json.dumps(body)))
+
+    def on_shutdown(self) -> None:
+        """Stop the robot: a final zero cmd_vel, waited for so the reliable sample gets out."""
+        self.cmd_pub.publish(Twist())
+        self.cmd_pub.wait_for_all_acked(Duration(seconds=1.0))
+        self.get_logger().info(f"navigator stopping: {self.nav.stats}")
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(NavigatorNode, "ctramp-navigator", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,101 @@
+"""The navigator node's parameters (name -> default, description) and what they build.
+
+Plain Python (no rclpy): the node declares PARAMETERS and calls these; every check raises
+ValueError naming the parameter (run_node turns it into exit code 2).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ctramp_navigation.costmap import CostmapConfig
+from ctramp_navigation.navigator import NavigatorConfig
+from ctramp_navigation.pure_pursuit import PurePursuitConfig
+from ctramp_navigation.traversability import HeightField, largest_traversable_region, sample_points
+
+# name -> (default, description)
+PARAMETERS: dict[str, tuple[Any, str]] = {
+    # duplicate-code: a parameter table (name: (default, description)), data not logic
+    "control_rate_hz": (10.0, "[Hz] cmd_vel rate"),
+    "odom_topic": ("odom", "nav_msgs/Odometry, pose in the map frame"),
+    "map_topic": ("obstacles", "nav_msgs/OccupancyGrid obstacle layer (100/0/-1)"),
+    "working_map_topic": ("working_obstacles", "same type, preferred when newer; '' = off"),
+    "ground_truth_topic": ("/world/ground_truth", "ctramp_msgs/HeightMap used to sample waypoints"),
+    "frame_id": ("map", "frame of plan and waypoints"),
+    "waypoints": ([], "flat [x1, y1, x2, y2, ...] in metres (floats or ints); [] = sample them"),
+    "num_waypoints": (3, "waypoints sampled when none are given"),
+    "waypoint_min_sep_m": (5.0, "[m] minimum spacing of sampled waypoints (halved until they fit)"),
+    "seed": (0, "seed of the waypoint sampler"),
+    "loop": (False, "restart at the first waypoint after the last"),
+    "odom_timeout_s": (1.0, "[s] stop when the newest odometry is older than this"),
+    "goal_tolerance_m": (0.5, "[m] a waypoint is reached within this distance"),
+    "robot_radius_m": (0.3, "[m] obstacle inflation: lethal band"),
+    "inflation_radius_m": (1.0, "[m] soft cost falls to zero at this obstacle distance"),
+    "border_wall_m": (0.25, "[m] virtual obstacle along the map edge (no terrain beyond it; 0 = none)"),
+    "unknown_is_obstacle": (False, "plan pessimistically through unknown cells"),
+    "lookahead_m": (0.9, "[m] pure-pursuit lookahead"),
+    "cruise_speed_mps": (1.0, "[m/s] forward speed on straight stretches"),
+    "max_speed_mps": (2.0, "[m/s] hard speed limit (Jackal top speed)"),
+    "max_yaw_rate_rps": (2.0, "[rad/s] yaw-rate limit"),
+    "replan_period_s": (5.0, "[s] periodic replanning"),
+    "stuck_timeout_s": (6.0, "[s] no progress for this long starts a recovery"),
+    "max_recoveries_per_goal": (3, "recoveries before a goal is skipped"),
+    "max_plan_failures": (2, "consecutive 'no path' answers before a goal is skipped"),
+    "goal_timeout_s": (0.0, "[s] per-goal time limit, 0 = none"),
+}
+
+
+def navigator_config(p: dict[str, Any]) -> NavigatorConfig:
+    if not p["control_rate_hz"] > 0.0 or not p["odom_timeout_s"] > 0.0:
+        raise ValueError("control_rate_hz and odom_timeout_s must be > 0")
+    return NavigatorConfig(
+        costmap=CostmapConfig(robot_radius_m=p["robot_radius_m"],
+                              inflation_radius_m=p["inflation_radius_m"],
+                              border_wall_m=p["border_wall_m"],
+                              unknown_is_obstacle=p["unknown_is_obstacle"]),
+        follower=PurePursuitConfig(lookahead_m=p["lookahead_m"],
+                                   cruise_speed_mps=p["cruise_speed_mps"],
+                                   max_speed_mps=p["max_speed_mps"],
+                                   max_yaw_rate_rps=p["max_yaw_rate_rps"]),
+        goal_tolerance_m=p["goal_tolerance_m"], replan_period_s=p["replan_period_s"],
+        stuck_timeout_s=p["stuck_timeout_s"],
+        max_recoveries_per_goal=p["max_recoveries_per_goal"],
+        max_plan_failures=p["max_plan_failures"], goal_timeout_s=p["goal_timeout_s"],
+        loop=p["loop"], control_period_s=1.0 / max(p["control_rate_hz"], 1e-3))
+
+
+def given_waypoints(p: dict[str, Any]) -> np.ndarray:
+    """(n, 2) waypoints from the flat 'waypoints' parameter; (0, 2) when they are to be sampled."""
+    raw = p["waypoints"] or []
+    if isinstance(raw, (str, bytes)) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw):
+        raise ValueError(f"waypoints must be a flat list of numbers, got {raw!r}")
+    wp = np.asarray(list(raw), np.float64)
+    if len(wp) % 2 or not np.isfinite(wp).all():
+        raise ValueError(f"waypoints must be a flat list of finite x, y pairs, got {len(wp)} values")
+    if not len(wp) and (p["num_waypoints"] < 1 or not p["ground_truth_topic"]):
+        raise ValueError("no waypoints: set 'waypoints' or num_waypoints >= 1 and ground_truth_topic")
+    return wp.reshape(-1, 2)
+
+
+def sample_waypoints(heights: np.ndarray, resolution_m: float, origin_xy_m: tuple[float, float], n: int,
+                     min_sep_m: float, seed: int) -> np.ndarray:
+    """(n, 2) map xy in the largest traversable region of a ground-truth height field.
+
+    The spacing is halved until n points fit; ValueError when nothing fits or no height is finite.
+    """
+    h = np.asarray(heights, np.float32)
+    if not np.isfinite(h).any():
+        raise ValueError("no finite height")
+    h = np.where(np.isfinite(h), h, np.nanmin(h)).astype(np.float32)
+    region = largest_traversable_region(HeightField.from_heights(h, resolution_m))
+    rng = np.random.default_rng(seed)
+    sep = float(min_sep_m)
+    while True:
+        try:
+            return sample_points(region, n, sep, rng, resolution_m) + np.asarray(origin_xy_m)
+        except ValueError:
+            if sep < resolution_m:
+                raise ValueError("no traversable region to sample waypoints in") from None
+            sep *= 0.5

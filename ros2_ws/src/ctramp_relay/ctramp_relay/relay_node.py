@@ -1,0 +1,185 @@
+"""ctramp-relay: the simulated radio between robots (thesis 3.2).
+
+Subscribes every robot's /<id>/trajectory and /<id>/odom; while two robots are
+within comm_range_m of each other it delivers each one's trajectory to the
+other on /<id>/peer_trajectories (only trajectories travel, never maps). Link
+logic, faults and accounting live in the ctramp_relay core modules; this node only converts
+messages and keeps time. Per-link figures go to /relay/diagnostics and to the
+log at shutdown.
+
+    ctramp-relay --ros-args -p robot_ids:="[robot1, robot2]" -p comm_range_m:=10.0
+"""
+from __future__ import annotations
+
+import re
+import sys
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+
+from ctramp_msgs.msg import PeerTrajectoryUpdate, Trajectory
+from ctramp_common.conversions import float32_array, float64_array
+from ctramp_common.node_runtime import run_node
+from ctramp_common.qos import PEER_QOS, SENSOR_QOS, TRAJECTORY_QOS
+from ctramp_relay import RadioConfig, RadioNetwork, Transmission
+
+
+_ROBOT_ID = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+
+# name -> (default, description); RadioConfig fields keep their names.
+_PARAMS: dict[str, tuple[Any, str]] = {
+    "robot_ids": (["robot1", "robot2"], "robots on the radio (ignored when num_robots > 0)"),
+    "num_robots": (0, "when > 0, robot_ids becomes robot1..robotN"),
+    "tick_rate_hz": (5.0, "[Hz] radio timer: range check, sends, queue service"),
+    "diagnostics_rate_hz": (1.0, "[Hz] /relay/diagnostics publication rate"),
+    "comm_range_m": (10.0, "[m] a link opens at distance <= comm_range_m"),
+    "hysteresis_m": (0.5, "[m] an open link closes at distance > comm_range_m + hysteresis_m"),
+    "drop_probability": (0.0, "[0..1] probability a sent message is lost (its points are resent)"),
+    "latency_s": (0.0, "[s] delay between send and arrival"),
+    "bandwidth_bytes_per_s": (0.0, "[B/s] per directed link, 0 = unlimited"),
+    "bandwidth_burst_s": (1.0, "[s] token bucket depth in seconds of bandwidth"),
+    "max_points_per_msg": (2000, "largest number of points in one update (chunking)"),
+    "dropout_segments": (Parameter.Type.DOUBLE_ARRAY, "flat [start_frac, end_frac, ...] of the trajectory "
+                                                      "never sent on a link (fractions of its length at first "
+                                                      "contact); unset = none"),
+    "dropout_probability": (0.0, "[0..1] chance each block of dropout_block_points is never recorded"),
+    "dropout_block_points": (50, "points per random-dropout block"),
+    "max_trajectory_points": (100000, "longer trajectories are rejected as malformed"),
+    "heightmap_width_cells": (256, "heightmap size used for the map-sharing byte comparison"),
+    "heightmap_height_cells": (256, "heightmap size used for the map-sharing byte comparison"),
+    "heightmap_layers": (1, "float32 layers (1..3) of that heightmap"),
+    "seed": (0, "seed of the fault model (drops, random dropout)"),
+}
+
+
+def update_msg(tx: Transmission, stamp: Any, frame_id: str) -> PeerTrajectoryUpdate:
+    """PeerTrajectoryUpdate carrying one radio transmission."""
+    msg = PeerTrajectoryUpdate()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.source_robot_id = tx.source_robot_id
+    msg.destination_robot_id = tx.destination_robot_id
+    msg.sequence = tx.sequence
+    msg.total_points = tx.total_points
+    msg.full = tx.full
+    seg = msg.segment
+    seg.header.stamp = stamp
+    seg.header.frame_id = frame_id
+    seg.robot_id = tx.source_robot_id
+    seg.first_index = tx.first_index
+    seg.stamps, seg.x, seg.y, seg.z = (float64_array(tx.stamps), float32_array(tx.x),
+                                       float32_array(tx.y), float32_array(tx.z))
+    return msg
+
+
+class RelayNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("relay", **kwargs)
+        p = {}
+        for name, (default, description) in _PARAMS.items():
+            p[name] = self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+        self.robot_ids = ([f"robot{k}" for k in range(1, p["num_robots"] + 1)] if p["num_robots"] > 0
+                          else list(p["robot_ids"]))
+        for rid in self.robot_ids:
+            if not _ROBOT_ID.fullmatch(rid):
+                raise ValueError(f"parameter robot_ids: {rid!r} is not a valid robot id (letters, digits, _)")
+        for name in ("tick_rate_hz", "diagnostics_rate_hz"):
+            if not p[name] > 0.0:
+                raise ValueError(f"parameter {name} must be > 0, got {p[name]}")
+        segs = list(p["dropout_segments"] or [])  # declared by type only: None when unset
+        if len(segs) % 2:
+            raise ValueError(f"parameter dropout_segments needs start/end pairs, got {segs}")
+        try:
+            cfg = RadioConfig(
+                **{k: p[k] for k in ("comm_range_m", "hysteresis_m", "drop_probability", "latency_s",
+                                     "bandwidth_bytes_per_s", "bandwidth_burst_s", "max_points_per_msg",
+                                     "dropout_probability", "dropout_block_points", "max_trajectory_points",
+                                     "heightmap_width_cells", "heightmap_height_cells", "heightmap_layers",
+                                     "seed")},
+                dropout_segments_frac=tuple(zip(segs[0::2], segs[1::2])))
+            self.network = RadioNetwork(self.robot_ids, cfg)
+        except ValueError as exc:
+            text = str(exc).replace("dropout_segments_frac", "dropout_segments")
+            raise ValueError(f"invalid relay parameter: {text}") from exc
+        self.rejected: dict[str, int] = {r: 0 for r in self.robot_ids}
+        self.serialized_bytes = {link: 0 for link in self.network.links}
+        self._peer_pubs = {r: self.create_publisher(PeerTrajectoryUpdate, f"/{r}/peer_trajectories", PEER_QOS)
+                           for r in self.robot_ids}
+        for r in self.robot_ids:
+            self.create_subscription(Trajectory, f"/{r}/trajectory",
+                                     lambda msg, r=r: self._on_trajectory(r, msg), TRAJECTORY_QOS)
+            self.create_subscription(Odometry, f"/{r}/odom", lambda msg, r=r: self._on_odom(r, msg),
+                                     SENSOR_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/relay/diagnostics", 10)
+        self.create_timer(1.0 / p["tick_rate_hz"], self._tick)
+        self.create_timer(1.0 / p["diagnostics_rate_hz"], self._publish_diagnostics)
+        self.get_logger().info(f"relaying trajectories between {self.robot_ids} within {cfg.comm_range_m} m")
+
+    def _reject(self, robot_id: str, what: str, reason: str) -> None:
+        self.rejected[robot_id] += 1
+        self.get_logger().warning(f"rejected {what} on /{robot_id}: {reason} "
+                                  f"({self.rejected[robot_id]} rejected so far)", throttle_duration_sec=5.0)
+
+    def _on_trajectory(self, robot_id: str, msg: Trajectory) -> None:
+        result = self.network.update_trajectory(robot_id, msg.first_index, msg.stamps, msg.x, msg.y, msg.z,
+                                                claimed_robot_id=msg.robot_id)
+        if not result.accepted:
+            self._reject(robot_id, "trajectory", result.reason)
+
+    def _on_odom(self, robot_id: str, msg: Odometry) -> None:
+        pos = msg.pose.pose.position
+        reason = self.network.update_position(robot_id, pos.x, pos.y)
+        if reason:
+            self._reject(robot_id, "odom", reason)
+
+    def _tick(self) -> None:
+        now = self.get_clock().now()
+        stamp = now.to_msg()
+        listening = [rid for rid, pub in self._peer_pubs.items() if pub.get_subscription_count() > 0]
+        for tx in self.network.tick(now.nanoseconds * 1e-9, listening):
+            msg = update_msg(tx, stamp, self.network.config.frame_id)
+            self.serialized_bytes[(tx.source_robot_id, tx.destination_robot_id)] += len(serialize_message(msg))
+            self._peer_pubs[tx.destination_robot_id].publish(msg)
+
+    def link_figures(self, src: str, dst: str) -> dict[str, Any]:
+        figures = self.network.link_report(src, dst)
+        figures["bytes_delivered_serialized"] = self.serialized_bytes[(src, dst)]
+        figures["source_rejected_messages"] = self.rejected[src]
+        return figures
+
+    def _publish_diagnostics(self) -> None:
+        out = DiagnosticArray()
+        out.header.stamp = self.get_clock().now().to_msg()
+        for src, dst in self.network.links:
+            figures = self.link_figures(src, dst)
+            status = DiagnosticStatus(name=f"relay: {src} -> {dst}", hardware_id=f"{src}->{dst}")
+            status.level = DiagnosticStatus.WARN if figures["source_rejected_messages"] else DiagnosticStatus.OK
+            status.message = "in range" if figures["in_range"] else "out of range"
+            status.values = [KeyValue(key=k, value=str(v)) for k, v in figures.items()]
+            out.status.append(status)
+        self._diag_pub.publish(out)
+
+    def summary(self) -> str:
+        lines = []
+        for src, dst in self.network.links:
+            f = self.link_figures(src, dst)
+            lines.append(f"{src}->{dst}: {f['messages_delivered']}/{f['messages_sent']} messages delivered, "
+                         f"{f['points_delivered_distinct']}/{f['source_points']} points held, "
+                         f"{f['bytes_sent_estimated']} B sent ({f['bytes_delivered_serialized']} B delivered, "
+                         f"serialized) vs {f['heightmap_equivalent_bytes']} B as heightmaps")
+        return "relay totals: " + "; ".join(lines)
+
+    def on_shutdown(self) -> None:
+        self.get_logger().info(self.summary())
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(RelayNode, "ctramp-relay", args)
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ctramp_relay</name>
+  <version>0.1.0</version>
+  <description>The simulated inter-robot radio: range-gated, acknowledged trajectory relay node, its link model, and the receivers' trajectory reassembly.</description>
+  <maintainer email="dev@ctramp-ros.invalid">CTrAMP-ROS developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ctramp_common</exec_depend>
+  <exec_depend>ctramp_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
