@@ -250,3 +250,31 @@ def test_disk_full_is_reported_and_keeps_finished_shards(bags: Path, tmp_path: P
         assert len(np.load(f)["env_seed"]) > 0
     monkeypatch.setattr(shards.np, "savez", real)
     assert build(bags, out, "--max-shard-mb", "0.05") == 0  # resumes once there is space
+
+
+def test_val_rule_gives_a_val_split_at_any_scale() -> None:
+    choose = build_dataset.choose_val_seeds
+    assert choose(list(range(400)), None, 0.1) == {s for s in range(400) if s % 10 == 9}
+    assert choose([0, 1, 2, 3], None, 0.1) == {3}
+    assert choose([5, 7], None, 0.1) == {7}          # >= 2 environments: one for val
+    assert choose([5], None, 0.1) == set()           # never the only environment
+    assert choose(list(range(20)), "ends-in-9", 0.1) == {9, 19}
+    assert choose(list(range(20)), "3:5,11", 0.1) == {3, 4, 11}
+
+
+def test_test_split_from_the_same_bags_and_rule_in_manifest(bags: Path, tmp_path: Path) -> None:
+    """Seeds 0,1,2,9,1e6: --test-seeds takes the test split from the same directory."""
+    out = tmp_path / "ds"
+    assert build(bags, out, "--test-seeds", "2:3", "--val-fraction", "0.25") == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    seeds = {s: manifest["splits"][s]["seeds"] for s in ("train", "val", "test")}
+    assert seeds == {"train": [0, 1, 9], "val": [1_000_000], "test": [2]}
+    assert manifest["split_rule"]["test"] == "seeds 2:3"
+    assert manifest["split_rule"]["val"].startswith("fraction 0.25")
+
+
+def test_empty_bags_dir_is_a_one_line_error(tmp_path: Path, capsys) -> None:
+    (tmp_path / "bags").mkdir()
+    assert build(tmp_path / "bags", tmp_path / "ds") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(tmp_path / "bags") in err[0] and "ctramp-generate-dataset" in err[0]

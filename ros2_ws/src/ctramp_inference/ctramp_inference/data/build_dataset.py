@@ -1,12 +1,16 @@
 """ctramp-build-dataset: environment bags -> npz shards + manifest.json (docs/dataset_format.md).
 
-    ctramp-build-dataset --bags data/bags data/bags_test --out data/dataset --cells 128
+    ctramp-build-dataset --bags data/bags --out data/dataset --cells 128
     ctramp-build-dataset --bags data/bags --out data/dataset --val-seeds 90:100 --test-seeds 100:120
+    ctramp-build-dataset --bags data/bags --out data/dataset --val-seeds ends-in-9   # the old default
     ctramp-build-dataset --bags data/bags --out data/dataset_masked --masking --rotations 0
 
-Splits are by environment seed, so no environment is in two splits: --test-seeds (default: seeds
->= 1,000,000, generated separately with ctramp-generate-dataset --seeds 1000000:...),
---val-seeds (default: seeds ending in 9 below the test range), train = the rest.
+Splits are by environment seed, so no environment is in two splits. Test: --test-seeds 'A:B'
+(default: seeds >= 1,000,000, e.g. generated with ctramp-generate-dataset --seeds 1000000:...).
+Val, among the other seeds: --val-seeds 'A:B[,C:D]' or 'ends-in-9', else --val-fraction F
+(default 0.1): F of them, at least one whenever there are >= 2, evenly spaced in sorted seed
+order (for seeds 0:N with N a multiple of 10 that is exactly the seeds ending in 9). Train: the
+rest. The rule used is in manifest.json ("split_rule").
 Unreadable bags (truncated, corrupt, no DONE) are reported by name and skipped. A full disk
 stops the build with a clear message and leaves the finished shards intact; rerunning the same
 command resumes an interrupted build (progress.json).
@@ -54,12 +58,46 @@ def _in(seed: int, ranges: list[tuple[int, int]]) -> bool:
     return any(a <= seed < b for a, b in ranges)
 
 
-def assign_split(seed: int, val: list[tuple[int, int]] | None, test: list[tuple[int, int]] | None) -> str:
-    if (seed >= DEFAULT_TEST_SEED_MIN) if test is None else _in(seed, test):
-        return "test"
-    if (seed % 10 == 9) if val is None else _in(seed, val):
-        return "val"
-    return "train"
+ENDS_IN_9 = "ends-in-9"
+DEFAULT_VAL_FRACTION = 0.1
+
+
+def is_test_seed(seed: int, test: list[tuple[int, int]] | None) -> bool:
+    return seed >= DEFAULT_TEST_SEED_MIN if test is None else _in(seed, test)
+
+
+def choose_val_seeds(seeds: list[int], val_seeds: str | None, fraction: float) -> set[int]:
+    """Val seeds among the non-test ``seeds``: an explicit 'A:B' list, 'ends-in-9', or ``fraction``
+    of them (>= 1 when there are >= 2), evenly spaced in sorted order."""
+    if val_seeds == ENDS_IN_9:
+        return {s for s in seeds if s % 10 == 9}
+    if val_seeds is not None:
+        ranges = parse_ranges(val_seeds)
+        return {s for s in seeds if _in(s, ranges)}
+    ordered = sorted(set(seeds))
+    if len(ordered) < 2 or fraction <= 0:
+        return set()
+    n_val = min(len(ordered) - 1, max(1, round(fraction * len(ordered))))
+    return {ordered[(k + 1) * len(ordered) // n_val - 1] for k in range(n_val)}
+
+
+def split_rule(opts) -> dict[str, str]:
+    """Human-readable split rule for the manifest."""
+    test = f"seeds {opts.test_seeds}" if opts.test_seeds else f"seeds >= {DEFAULT_TEST_SEED_MIN}"
+    if opts.val_seeds == ENDS_IN_9:
+        val = "seeds ending in 9"
+    elif opts.val_seeds:
+        val = f"seeds {opts.val_seeds}"
+    else:
+        val = f"fraction {opts.val_fraction} of the non-test seeds (>= 1 of >= 2), evenly spaced"
+    return {"test": test, "val": val, "train": "the other seeds"}
+
+
+_SPLIT_HINT = {
+    "train": "generate more environments",
+    "val": "ctramp-train needs one: >= 2 non-test environments, or --val-seeds / --val-fraction",
+    "test": "ctramp-benchmark needs one: --test-seeds A:B, or seeds >= 1000000",
+}
 
 
 def find_bags(roots: list[Path]) -> list[Path]:
@@ -82,7 +120,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="dataset directory")
     p.add_argument("--cells", type=int, default=128, help="output map cells per edge (divides the bag's)")
     p.add_argument("--rotations", default="0,1,2,3", help="quarter turns to emit, e.g. 0,1,2,3 or 0")
-    p.add_argument("--val-seeds", help="validation seeds 'A:B[,C:D]' (default: seeds ending in 9)")
+    p.add_argument("--val-seeds", help=f"validation seeds 'A:B[,C:D]' or '{ENDS_IN_9}' (overrides --val-fraction)")
+    p.add_argument("--val-fraction", type=float, default=DEFAULT_VAL_FRACTION,
+                   help="fraction of the non-test environments for validation, >= 1 when there are >= 2")
     p.add_argument("--test-seeds", help=f"test seeds 'A:B[,...]' (default: seeds >= {DEFAULT_TEST_SEED_MIN})")
     p.add_argument("--masking", action="store_true",
                    help="thesis variant: input = target with random rectangular unknown regions")
@@ -111,7 +151,8 @@ def _clear_dataset(out: Path) -> None:
 
 
 def write_manifest(out: Path, journal: Journal, cfg: SampleConfig, size_m: float | None,
-                   split_of: dict[int, str], versions: set[str], wall_s: float) -> dict:
+                   split_of: dict[int, str], versions: set[str], wall_s: float,
+                   rule: dict[str, str] | None = None) -> dict:
     splits = {s: dict(seeds=[], triplet_shards=[], pair_shards=[], n_triplets=0, n_pairs=0) for s in SPLITS}
     for seed_str, split in sorted(split_of.items()):
         if journal.is_complete(int(seed_str), KINDS):
@@ -128,7 +169,7 @@ def write_manifest(out: Path, journal: Journal, cfg: SampleConfig, size_m: float
     manifest = dict(
         format_version=FORMAT_VERSION, generator_version=",".join(sorted(versions)) or "unknown",
         builder_version=BUILDER_VERSION, map_cells=cfg.cells, size_m=size, resolution_m=size / cfg.cells,
-        splits=splits, rotations=list(cfg.rotations), masking=cfg.masking, traj_points=cfg.traj_points,
+        splits=splits, split_rule=rule or {}, rotations=list(cfg.rotations), masking=cfg.masking, traj_points=cfg.traj_points,
         sample_config=asdict(cfg), skipped=[dict(bag=k, reason=v) for k, v in sorted(journal.skipped.items())],
         build_wall_s=round(wall_s, 2))
     tmp = out / "manifest.json.tmp"
@@ -142,19 +183,30 @@ def main(argv: list[str] | None = None) -> int:
     opts = parser.parse_args(argv)
     try:
         cfg = _sample_config(opts)
-        val, test = parse_ranges(opts.val_seeds), parse_ranges(opts.test_seeds)
+        test = parse_ranges(opts.test_seeds)
+        val = None if opts.val_seeds == ENDS_IN_9 else parse_ranges(opts.val_seeds)
         if val and test and any(_in(s, test) for a, b in val for s in range(a, b)):
             raise ValueError("--val-seeds and --test-seeds overlap")
         if opts.max_shard_mb <= 0:
             raise ValueError("--max-shard-mb must be > 0")
+        if not 0.0 <= opts.val_fraction < 1.0:
+            raise ValueError(f"--val-fraction must be in [0, 1), got {opts.val_fraction}")
         bags = find_bags(opts.bags)
     except (ValueError, FileNotFoundError) as exc:
         parser.error(str(exc))
+    if not bags:
+        where = " ".join(str(b) for b in opts.bags)
+        print(f"ctramp-build-dataset: no env_<seed> bags in {where} "
+              f"(make them with ctramp-generate-dataset --out {opts.bags[0]} --seeds 0:8)", file=sys.stderr)
+        return 2
     out: Path = opts.out
     out.mkdir(parents=True, exist_ok=True)
     if opts.overwrite:
         _clear_dataset(out)
-    options = dict(sample=asdict(cfg), val=opts.val_seeds, test=opts.test_seeds)
+    complete = sorted({s for b in bags if (b / "DONE").is_file() and (s := seed_from_name(b)) is not None})
+    val_set = choose_val_seeds([s for s in complete if not is_test_seed(s, test)], opts.val_seeds,
+                               opts.val_fraction)
+    options = dict(sample=asdict(cfg), val=opts.val_seeds, test=opts.test_seeds, val_env_seeds=sorted(val_set))
     options["sample"]["rotations"] = list(cfg.rotations)
     try:
         journal = Journal.load_or_create(out, options)
@@ -180,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
                 journal.skipped[bag.name] = "no DONE file (incomplete environment)"
                 print(f"ctramp-build-dataset: skipping {bag}: no DONE file", file=sys.stderr)
                 continue
-            split_of[str(seed)] = assign_split(seed, val, test)
+            split_of[str(seed)] = "test" if is_test_seed(seed, test) else "val" if seed in val_set else "train"
             if journal.is_complete(seed, KINDS):
                 continue
             try:
@@ -221,12 +273,17 @@ def main(argv: list[str] | None = None) -> int:
             except (OSError, ValueError):
                 pass
         versions.discard("")
-    manifest = write_manifest(out, journal, cfg, size_m, split_of, versions, time.perf_counter() - t0)
+    manifest = write_manifest(out, journal, cfg, size_m, split_of, versions, time.perf_counter() - t0,
+                              split_rule(opts))
     counts = ", ".join(f"{s}: {manifest['splits'][s]['n_triplets']} triplets / {manifest['splits'][s]['n_pairs']} pairs"
                        for s in SPLITS)
     print(f"ctramp-build-dataset: {counts}; {len(manifest['skipped'])} bags skipped", file=sys.stderr)
     for item in manifest["skipped"]:
         print(f"  skipped {item['bag']}: {item['reason']}", file=sys.stderr)
+    for split in SPLITS:
+        if not manifest["splits"][split]["seeds"]:
+            print(f"ctramp-build-dataset: warning: no {split} environments in {out} "
+                  f"({_SPLIT_HINT[split]})", file=sys.stderr)
     return 0
 
 
