@@ -1,0 +1,1 @@
+"""ctramp_viewer: live web viewer and CTrAMP retrieval page (see cli.py)."""

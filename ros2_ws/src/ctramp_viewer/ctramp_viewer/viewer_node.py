@@ -1,0 +1,116 @@
+"""ctramp-viewer's ROS side: subscribes what the page shows and feeds a ViewerState (wiring only).
+
+Per robot (given by ``robot_ids``, else found in the graph every ``discovery_period_s``):
+elevation_map and predicted_heightmap (ctramp_msgs/HeightMap), obstacles and
+working_obstacles (nav_msgs/OccupancyGrid), trajectory (ctramp_msgs/Trajectory) and plan
+(nav_msgs/Path), all latched (reliable + transient_local, so a late viewer gets the last
+ones), goal_status (std_msgs/String JSON, reliable + transient_local depth 10 as the
+navigator publishes it); globally /clock and /relay/diagnostics. A message that does not
+convert is dropped and logged (throttled); the node never dies of one.
+"""
+from __future__ import annotations
+
+import re
+from typing import Any, Callable
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import OccupancyGrid, Path
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import String
+
+from ctramp_common.conversions import (heightmap_from_msg, occupancy_grid_to_array, stamp_to_s,
+                                       trajectory_from_msg)
+from ctramp_common.qos import CLOCK_QOS, MAP_QOS, STATUS_QOS, TRAJECTORY_QOS
+from ctramp_msgs.msg import HeightMap, Trajectory
+from ctramp_viewer.relay_links import links_from_statuses
+from ctramp_viewer.state import ViewerState
+
+ROBOT_TOPIC = re.compile(r"^/([A-Za-z][A-Za-z0-9_]*)/(elevation_map|predicted_heightmap|trajectory)$")
+
+_PARAMS: dict[str, tuple[Any, str]] = {
+    "robot_ids": (Parameter.Type.STRING_ARRAY, "robots to show, e.g. [robot1, robot2]; unset = every "
+                                               "/<id>/elevation_map, predicted_heightmap or trajectory found"),
+    "discovery_period_s": (1.0, "[s] graph search for new robots (when robot_ids is unset)"),
+    "diagnostics_topic": ("/relay/diagnostics", "relay link figures (diagnostic_msgs/DiagnosticArray)"),
+    "max_path_points": (1000, "trajectories and plans are thinned to this many points for the page"),
+}
+
+
+def _path_xy(msg: Path) -> np.ndarray:
+    return np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses], np.float32).reshape(-1, 2)
+
+
+class ViewerNode(Node):
+    def __init__(self, state: ViewerState | None = None, **kwargs: Any) -> None:
+        super().__init__("viewer", **kwargs)
+        p = {name: self.declare_parameter(name, default, ParameterDescriptor(description=desc)).value
+             for name, (default, desc) in _PARAMS.items()}
+        if not p["discovery_period_s"] > 0 or p["max_path_points"] < 2:
+            raise ValueError("parameters: discovery_period_s must be > 0 and max_path_points >= 2")
+        self.state = state if state is not None else ViewerState()
+        self.state.max_path_points = int(p["max_path_points"])
+        self.subscribed: set[str] = set()
+        self.create_subscription(ClockMsg, "/clock", lambda m: self.state.set_clock(stamp_to_s(m.clock)),
+                                 CLOCK_QOS)
+        self.create_subscription(DiagnosticArray, p["diagnostics_topic"], self._on_diagnostics, 10)
+        for rid in p["robot_ids"] or []:
+            self.add_robot(rid)
+        if not p["robot_ids"]:
+            # wall-clock timer: it must run when no /clock is published (bags, real robots)
+            self.create_timer(p["discovery_period_s"], self.discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.discover()
+
+    def discover(self) -> None:
+        for name, _types in self.get_topic_names_and_types():
+            m = ROBOT_TOPIC.match(name)
+            if m and m.group(1) != "world":
+                self.add_robot(m.group(1))
+
+    def _guarded(self, what: str, fn: Callable[[Any], None]) -> Callable[[Any], None]:
+        def callback(msg: Any) -> None:
+            try:
+                fn(msg)
+            except (ValueError, TypeError, IndexError) as exc:
+                self.get_logger().warning(f"dropped {what}: {exc}", throttle_duration_sec=5.0)
+        return callback
+
+    def add_robot(self, rid: str) -> None:
+        if rid in self.subscribed:
+            return
+        self.subscribed.add(rid)
+        st = self.state
+        st.add_robot(rid)
+
+        def on_map(msg: HeightMap) -> None:
+            hm = heightmap_from_msg(msg)
+            st.set_elevation(rid, hm.elevation, hm.resolution_m, hm.origin_xy_m, hm.stamp_s)
+
+        def on_prediction(msg: HeightMap) -> None:
+            hm = heightmap_from_msg(msg)
+            st.set_prediction(rid, hm.elevation, hm.confidence, hm.stamp_s)
+
+        subs = [
+            (HeightMap, "elevation_map", on_map, MAP_QOS),
+            (HeightMap, "predicted_heightmap", on_prediction, MAP_QOS),
+            (OccupancyGrid, "obstacles", lambda m: st.set_obstacles(rid, occupancy_grid_to_array(m), "mapping"),
+             MAP_QOS),
+            (OccupancyGrid, "working_obstacles",
+             lambda m: st.set_obstacles(rid, occupancy_grid_to_array(m), "working"), MAP_QOS),
+            (Trajectory, "trajectory", lambda m: st.set_trajectory(rid, trajectory_from_msg(m)[1]), TRAJECTORY_QOS),
+            (Path, "plan", lambda m: st.set_plan(rid, _path_xy(m)), MAP_QOS),
+            (String, "goal_status", lambda m: st.set_goal_status(rid, m.data), STATUS_QOS),
+        ]
+        for msg_type, topic, fn, qos in subs:
+            self.create_subscription(msg_type, f"/{rid}/{topic}", self._guarded(f"/{rid}/{topic}", fn), qos)
+        self.get_logger().info(f"showing {rid}")
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        statuses = [(s.hardware_id, {kv.key: kv.value for kv in s.values}) for s in msg.status]
+        links = links_from_statuses(statuses)
+        if links:
+            self.state.set_links(links)
