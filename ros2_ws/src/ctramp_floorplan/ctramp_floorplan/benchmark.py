@@ -1,0 +1,145 @@
+"""Benchmark the 2D baseline against the paper and non-learned fills (``ctramp-benchmark-2d``).
+
+    ctramp-benchmark-2d --data data/floorplan2d --model models/baseline_2d --out results/baseline_2d
+
+On a split's crops (default ``test``: plans never used in training) it scores the model, the
+nearest fill and the Telea fill of the same target masks: cell accuracy and free / obstacle
+precision and recall (metrics.py; ``target`` and ``unknown`` scorings), a 95% bootstrap CI over
+plans, and prediction time (CPU, per batch of 32 and per single crop). It writes report.md,
+metrics.json, sample_crops.png and confusion_matrix.png to --out. It refuses to run when the
+split's plans overlap the model's training plans.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ctramp_floorplan.baselines import BASELINES, fill
+from ctramp_floorplan.crops import score_masks
+from ctramp_floorplan.dataset import load_manifest, load_split
+from ctramp_floorplan.metrics import bootstrap_ci, confusion, summarize
+from ctramp_floorplan.model import load_model, predict_obstacle_prob
+from ctramp_floorplan.report import PAPER, plot_confusions, plot_samples, write_report
+from ctramp_floorplan.sysinfo import cpu_model
+
+SCORINGS = ("target", "unknown")
+
+
+def _leakage(manifest: dict, split: str, meta: dict) -> str:
+    """'' if the evaluated plans are disjoint from the model's training plans, else the problem."""
+    trained = meta.get("provenance", {}).get("train_plans")
+    mine = manifest["splits"][split].get("plan_seeds")
+    if not trained or not mine or manifest.get("source") != "generated":
+        return ""
+    lo, hi = max(trained[0], mine[0]), min(trained[1], mine[1])
+    return f"plan seeds [{lo}, {hi}) are in both the {split} split and the training data" if lo < hi else ""
+
+
+def evaluate(model: torch.nn.Module, codes: np.ndarray, target_cells: int, threshold: float,
+             batch_size: int, keep: np.ndarray) -> dict:
+    """Per-crop confusion counts per method and scoring, timings, and predictions for ``keep``."""
+    n = codes.shape[0]
+    methods = ("model",) + BASELINES
+    counts = {m: {s: np.zeros((n, 4), np.int64) for s in SCORINGS} for m in methods}
+    kept = {m: {} for m in methods}
+    times = {m: [] for m in methods}
+    for i0 in range(0, n, batch_size):
+        batch = np.asarray(codes[i0:i0 + batch_size])
+        masks = score_masks(batch, target_cells)
+        t = time.perf_counter()
+        p = predict_obstacle_prob(model, torch.from_numpy(batch), target_cells).numpy()
+        times["model"].append((time.perf_counter() - t, len(batch)))
+        probs = {"model": p}
+        for m in BASELINES:
+            t = time.perf_counter()
+            probs[m] = np.stack([fill(c, m) for c in batch])
+            times[m].append((time.perf_counter() - t, len(batch)))
+        for m, prob in probs.items():
+            pred = prob > threshold
+            for s in SCORINGS:
+                counts[m][s][i0:i0 + len(batch)] = confusion(pred, masks["truth_obstacle"], masks[s])
+            for j in np.nonzero(keep[i0:i0 + len(batch)])[0]:
+                kept[m][i0 + int(j)] = prob[j]
+    return {"counts": counts, "times": times, "kept": kept}
+
+
+def single_crop_ms(model: torch.nn.Module, codes: np.ndarray, target_cells: int, n: int = 20) -> float:
+    one = torch.from_numpy(np.asarray(codes[:1]))
+    predict_obstacle_prob(model, one, target_cells)  # warm-up
+    ts = []
+    for i in range(min(n, codes.shape[0])):
+        x = torch.from_numpy(np.asarray(codes[i:i + 1]))
+        t = time.perf_counter()
+        predict_obstacle_prob(model, x, target_cells)
+        ts.append(time.perf_counter() - t)
+    return 1000.0 * float(np.median(ts))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="ctramp-benchmark-2d", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", required=True, help="data directory from ctramp-generate-2d")
+    ap.add_argument("--model", required=True, help="model directory (baseline_2d.safetensors + .json)")
+    ap.add_argument("--out", required=True, help="report directory")
+    ap.add_argument("--split", default="test")
+    ap.add_argument("--batch-size", type=int, default=32)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--samples", type=int, default=6, help="crops in sample_crops.png")
+    ap.add_argument("--limit", type=int, default=None, help="at most N crops (smoke runs)")
+    ap.add_argument("--allow-overlap", action="store_true", help="run even if plans overlap training")
+    args = ap.parse_args(argv)
+
+    torch.set_num_threads(args.threads)
+    manifest = load_manifest(args.data)
+    model, meta = load_model(args.model)
+    problem = _leakage(manifest, args.split, meta)
+    if problem and not args.allow_overlap:
+        raise SystemExit(f"ctramp-benchmark-2d: {problem} (pass --allow-overlap to run anyway)")
+    split = load_split(args.data, args.split)
+    codes, plans = split["codes"][:args.limit], split["plan"][:args.limit]
+    if codes.shape[-1] != meta["crop_cells"]:
+        raise SystemExit(f"{args.data}: crops are {codes.shape[-1]} cells, the model takes {meta['crop_cells']}")
+    if len(codes) == 0:
+        raise SystemExit(f"{args.data}: split {args.split} has no crops")
+    rng = np.random.default_rng(0)
+    keep = np.zeros(len(codes), bool)
+    keep[rng.choice(len(codes), size=min(args.samples, len(codes)), replace=False)] = True
+    t0 = time.monotonic()
+    res = evaluate(model, codes, meta["target_cells"], meta["threshold"], args.batch_size, keep)
+    wall = time.monotonic() - t0
+    results = {"split": args.split, "crops": int(len(codes)), "plans": int(len(np.unique(plans))),
+               "threshold": meta["threshold"], "leakage_check": problem or "ok: no plan in both",
+               "cpu": cpu_model(), "threads": args.threads, "torch": torch.__version__,
+               "model_provenance": meta.get("provenance", {}), "paper": PAPER, "methods": {}}
+    for m, per in res["counts"].items():
+        entry = {s: summarize(c) for s, c in per.items()}
+        entry["ci95"] = {s: bootstrap_ci(c, plans) for s, c in per.items()}
+        full = [(t, b) for t, b in res["times"][m] if b == args.batch_size][1:] or res["times"][m]
+        entry["ms_per_batch"] = 1000.0 * float(np.median([t for t, _ in full]))
+        entry["ms_per_crop"] = 1000.0 * float(sum(t for t, _ in res["times"][m]) / len(codes))
+        entry["confusion"] = {s: c.sum(axis=0).tolist() for s, c in per.items()}
+        results["methods"][m] = entry
+    results["methods"]["model"]["ms_single_crop"] = single_crop_ms(model, codes, meta["target_cells"])
+    results["batch_size"] = args.batch_size
+    results["wall_s"] = round(wall, 1)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    idx = np.nonzero(keep)[0]
+    plot_samples(out / "sample_crops.png", np.asarray(codes[idx]), {m: np.stack([res["kept"][m][i] for i in idx])
+                                                                    for m in res["kept"]},
+                 meta["target_cells"], meta["threshold"])
+    plot_confusions(out / "confusion_matrix.png", {m: e["confusion"]["unknown"] for m, e in results["methods"].items()})
+    (out / "metrics.json").write_text(json.dumps(results, indent=1) + "\n")
+    write_report(out / "report.md", results, manifest, args)
+    print((out / "report.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
