@@ -80,10 +80,11 @@ def test_train_all_stages_and_resume(dataset, tiny_config, tmp_path):
     assert int(rows[2]["step"]) > int(rows[1]["step"])
 
 
-def test_vae_cl_needs_ctramp(dataset, tiny_config, tmp_path):
-    with pytest.raises(SystemExit, match="ctramp"):
-        main(["--config", str(tiny_config), "--data", str(dataset), "--out", str(tmp_path), "--stage", "vae_cl",
-              "--epochs", "1"])
+def test_vae_cl_needs_ctramp(dataset, tiny_config, tmp_path, capsys):
+    assert main(["--config", str(tiny_config), "--data", str(dataset), "--out", str(tmp_path), "--stage", "vae_cl",
+                 "--epochs", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--stage ctramp" in err[0] and str(tmp_path / "models" / "ctramp.json") in err[0]
 
 
 def test_time_budget_stops_stage(dataset, tiny_config, tmp_path):

@@ -37,6 +37,7 @@ from ctramp_inference.models.clip import clamp_logit_scale_, param_groups
 from ctramp_inference.models.serialization import ModelLoadError
 from ctramp_inference.training.configs import PresetConfig, StageTrainConfig, load_preset
 from ctramp_inference.training.datasets import PairDataset, TripletDataset
+from ctramp_inference.training.preflight import check_dataset, check_run_dir
 from ctramp_inference.training.run_log import MetricsLog, pick_device, seed_everything
 from ctramp_inference.training.steps import (VAL_POOL, build_ctramp, build_ensemble, ctramp_step_loss,  # noqa: F401
                                              ensemble_inputs, ensemble_step_loss, validate_ctramp,
@@ -189,7 +190,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--limit", type=int, default=None, help="use at most N samples per split (smoke runs)")
     args = ap.parse_args(argv)
 
-    preset = load_preset(args.config)
+    stages = STAGES if args.stage == "all" else (args.stage,)
+    try:  # bad input is one line naming the path and the fix, exit 2 (training/preflight.py)
+        preset = load_preset(args.config)
+        check_dataset(Path(args.data), stages)
+        check_run_dir(Path(args.out), stages, preset, args.resume)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"ctramp-train: error: {exc}", file=sys.stderr)
+        return 2
     if args.bf16:
         preset.bf16 = True
     if args.batch_size:
@@ -198,7 +206,6 @@ def main(argv: list[str] | None = None) -> int:
     device = pick_device(args.device)
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    stages = STAGES if args.stage == "all" else (args.stage,)
     print(f"ctramp-train: preset {preset.name}, device {device}, stages {', '.join(stages)}, out {out_dir}")
     for stage in stages:
         run_stage(stage, preset, Path(args.data), out_dir, device, args.epochs, args.max_minutes,
