@@ -128,6 +128,25 @@ class ElevationMap:
     def shape(self) -> tuple[int, int]:
         return self.elevation.shape  # type: ignore[return-value]
 
+    def state_layers(self) -> dict[str, np.ndarray]:
+        """Every per-cell array of the map's state, by name (views): what a checkpoint stores."""
+        return {"elevation": self.elevation, "variance": self.variance, "known": self.known,
+                "observation_count": self.observation_count, "point_count": self.point_count,
+                "last_update_s": self.last_update_s, "strikes": self._strikes}
+
+    def restore_layers(self, layers: dict[str, np.ndarray], scans_fused: int = 0) -> None:
+        """Take a checkpoint's layers (as state_layers names them; ``known`` follows elevation).
+
+        The newest fused stamp is not restored: after a restart the clock may have begun again
+        (a resumed run restarts the sim at t = 0), and the out-of-order test would reject every scan.
+        """
+        for name, arr in self.state_layers().items():
+            if name != "known":
+                arr[...] = layers[name]
+        self.scans_fused = int(scans_fused)
+        self.last_stamp_s = float("-inf")
+        self.revision += 1
+
     def obstacle_layer(self, cfg: ObstacleConfig | None = None) -> np.ndarray:
         """int8 [j, i]: 100 obstacle, 0 free, -1 unknown (see layers.obstacle_grid)."""
         return obstacle_grid(self.elevation, self.resolution_m, cfg or ObstacleConfig())

@@ -10,6 +10,8 @@ Out (reliable + transient_local, depth 1): elevation_map (ctramp_msgs/HeightMap,
 Publishing: the three map layers at publish_rate_hz when the map changed, after every
 publish_every_n_scans fused scans (if > 0), and on demand via the std_srvs/Trigger service
 publish_map (always publishes, changed or not).
+Crash recovery: with checkpoint_dir set, map and trajectory are checkpointed every
+checkpoint_period_s and at shutdown (ctramp_mapping.checkpoint) and restored at start.
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ from std_srvs.srv import Trigger
 
 from ctramp_common import conversions as rc
 from ctramp_common.qos import MAP_QOS, SENSOR_QOS
+from ctramp_mapping.checkpoint import CheckpointError, Checkpointer
 from ctramp_mapping.elevation_map import ElevationMap
 from ctramp_mapping.layers import height_occupancy, obstacle_grid
 from ctramp_mapping.mapping_config import DESCRIPTIONS, configs_from_parameters, parameter_defaults
@@ -59,6 +62,8 @@ class MappingNode(Node):
         self._published_revision = -1
         self._published_traj_revision = -1
         self._scans_since_publish = 0
+        self.checkpoints = Checkpointer(self.cfg.checkpoint_dir, self.cfg.robot_id) if self.cfg.checkpoint_dir else None
+        self._restored = self._restore_checkpoint()
 
         self.pub_height = self.create_publisher(HeightMap, "elevation_map", MAP_QOS)
         self.pub_map = self.create_publisher(OccupancyGrid, "map", MAP_QOS)
@@ -70,6 +75,8 @@ class MappingNode(Node):
         if self.cfg.publish_rate_hz > 0:
             self.create_timer(1.0 / self.cfg.publish_rate_hz, self._on_map_timer)
         self.create_timer(1.0 / self.cfg.trajectory_rate_hz, self._on_trajectory_timer)
+        if self.checkpoints is not None and self.cfg.checkpoint_period_s > 0:
+            self.create_timer(self.cfg.checkpoint_period_s, self.save_checkpoint)
         self.get_logger().info(f"mapping {self.cfg.robot_id}, clouds in {self.cfg.expected_cloud_frame}: "
                                f"{self.cfg}, {map_cfg}")
 
@@ -91,6 +98,11 @@ class MappingNode(Node):
         if reason:
             self._drop("odom", reason)
             return
+        if self._restored:  # first pose after a restore: the clock may have started again
+            self._restored = False
+            if shift := self.trajectory.continue_at(stamp):
+                self.get_logger().warning(f"clock is {-shift:.1f} s behind the restored trajectory: "
+                                          "its stamps were shifted to end before now")
         self.trajectory.add(stamp, float(pos[0]), float(pos[1]), float(pos[2]))
         self._fuse_pending(force=False)
 
@@ -189,6 +201,29 @@ class MappingNode(Node):
                                                 first_index=0))
         self._published_traj_revision = self.trajectory.revision
 
+    # -- crash recovery ----------------------------------------------------------------------
+    def _restore_checkpoint(self) -> bool:
+        if self.checkpoints is None:
+            return False
+        try:
+            ckpt = self.checkpoints.restore(self.emap, self.trajectory)
+        except CheckpointError as exc:
+            self.get_logger().warning(f"checkpoint refused, starting with an empty map: {exc}")
+            return False
+        if ckpt is not None:
+            self.get_logger().info(f"restored {self.checkpoints.path}: {ckpt.known_cells} known cells, "
+                                   f"{len(self.trajectory)} trajectory points")
+        return ckpt is not None
+
+    def save_checkpoint(self) -> None:
+        try:
+            self.checkpoints.save_if_changed(self.emap, self.trajectory)
+        except OSError as exc:
+            self._drop("checkpoint", f"could not write {self.checkpoints.path}: {exc}")
+
+    def on_shutdown(self) -> None:
+        if self.checkpoints is not None:
+            self.save_checkpoint()
 
 
 def main(args: list[str] | None = None) -> int:

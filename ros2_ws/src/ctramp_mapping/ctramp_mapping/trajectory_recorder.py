@@ -45,6 +45,30 @@ class TrajectoryRecorder:
         self.revision += 1
         return True
 
+    def restore(self, stamps: np.ndarray, xyz: np.ndarray) -> None:
+        """Replace the kept points (a checkpoint's, increasing stamps, (n, 3) points)."""
+        n = int(np.asarray(stamps).shape[0])
+        cap = max(n, 1024)
+        self._stamps = np.empty(cap, np.float64)
+        self._xyz = np.empty((cap, 3), np.float64)
+        self._stamps[:n] = stamps
+        self._xyz[:n] = xyz
+        self._n = n
+        self.revision += max(n, 1)
+
+    def continue_at(self, stamp_s: float) -> float:
+        """Shift every kept stamp so the trajectory ends before ``stamp_s``; returns the shift [s].
+
+        After a restore the clock may have started again (a resumed run restarts the sim at 0 s):
+        without the shift every new pose would be rejected as older than the restored ones.
+        Order and spacing of the kept points stay as they were; 0.0 when no shift was needed."""
+        if self._n == 0 or not np.isfinite(stamp_s) or stamp_s > self._stamps[self._n - 1]:
+            return 0.0
+        shift = float(stamp_s - self._stamps[self._n - 1] - 1e-3)
+        self._stamps[: self._n] += shift
+        self.revision += 1
+        return shift
+
     @property
     def stamps(self) -> np.ndarray:
         return self._stamps[: self._n]
