@@ -71,7 +71,7 @@ def test_benchmark_end_to_end(tmp_path):
     write_dataset(data)
     argv = ["--data", str(data), "--split", "test", "--model-dir", str(tmp_path / "no_models"),
             "--n-envs", "200", "--samples-per-env", "2", "--out", str(out), "--methods",
-            "vae", "vae_cl", "corridor", "nearest", "telea", "oracle"]
+            "vae", "vae_cl", "corridor", "nearest", "telea", "oracle", "--allow-missing"]
     assert benchmark.main(argv) == 0
     for f in ("benchmark.md", "metrics.json", "metrics.csv", "per_env_info_gain_accuracy.png",
               "accuracy_vs_information_gain.png", "sample_panels.png"):
@@ -96,6 +96,25 @@ def test_benchmark_end_to_end(tmp_path):
     assert "| vae | missing |" in md
     csv_lines = (out / "metrics.csv").read_text().strip().splitlines()
     assert len(csv_lines) == 1 + 4 * 6
+
+
+def test_missing_models_or_split_are_one_line_errors(tmp_path, capsys):
+    data, out = tmp_path / "dataset", tmp_path / "r"
+    data.mkdir()
+    write_dataset(data)
+    no_models = tmp_path / "no_models"
+    cases = [
+        (["--model-dir", str(no_models)], str(no_models)),                        # learned methods missing
+        (["--model-dir", str(no_models), "--methods", "nearest"], str(no_models)),  # given dir is missing
+        (["--methods", "vae"], "vae"),                                              # no --model-dir at all
+        (["--split", "val", "--methods", "nearest"], "--val-fraction"),            # split absent
+    ]
+    for extra, named in cases:
+        assert benchmark.main(["--data", str(data), "--out", str(out), *extra]) == 2, extra
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and named in err[0], (extra, err)
+        assert not out.exists()  # nothing written
+    assert benchmark.main(["--data", str(tmp_path / "nope"), "--out", str(out)]) == 2
 
 
 def test_benchmark_refuses_seeds_seen_in_training(tmp_path, capsys):

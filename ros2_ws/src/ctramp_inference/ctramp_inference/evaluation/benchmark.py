@@ -2,9 +2,14 @@
 
 Runnable commands::
 
-    ctramp-benchmark --data data/dataset --split test --model-dir models --n-envs 200 --out results/
-    ctramp-benchmark --data data/dataset --methods corridor nearest telea oracle --out results/
-    ctramp-benchmark --live-bag bags/live_run --out results/      # live section only (appended)
+    ctramp-benchmark --data data/dataset --split test --model-dir models --n-envs 200   # -> runs/benchmark/
+    ctramp-benchmark --data data/dataset --methods corridor nearest telea oracle --out runs/refs
+    ctramp-benchmark --live-bag bags/live_run --out runs/benchmark      # live section only (appended)
+
+The committed reports in results/ are only rewritten when asked: ``--out results``. A requested
+method without weights, a --model-dir that does not exist or holds models for another map size,
+and a dataset without the requested split are errors (exit 2); ``--allow-missing`` reports
+missing methods as "missing" rows instead.
 
 Every method sees the same test-split triplets (``--samples-per-env`` per environment, picked with
 ``--seed``); environments are the first ``--n-envs`` test seeds of the manifest in sorted order, and
@@ -122,8 +127,31 @@ def select_samples(dataset_dir: Path, manifest: dict[str, Any], split: str, n_en
     return samples
 
 
-def build_methods(names: Sequence[str], model_dir: Optional[Path]) -> dict[str, Method]:
-    """Instantiate each method; learned ones whose weights are absent are marked ``missing``."""
+def missing_split(dataset_dir: Path, manifest: dict[str, Any], split: str) -> str:
+    """'' when ``split`` has triplets, else a one-line reason naming the dataset and the fix."""
+    info = manifest.get("splits", {}).get(split)
+    if info and info.get("triplet_shards"):
+        return ""
+    fix = ("rebuild with ctramp-build-dataset --test-seeds A:B (or generate seeds >= 1000000)" if split == "test"
+           else "rebuild with ctramp-build-dataset --val-fraction F or --val-seeds A:B" if split == "val"
+           else "choose another --split")
+    return f"{dataset_dir}: no {split!r} triplets in this dataset; {fix}"
+
+
+def unusable_methods(methods: dict[str, Method], model_dir: Optional[Path]) -> str:
+    """'' when every requested method can run and a given --model-dir exists, else why not."""
+    if model_dir is not None and not Path(model_dir).is_dir():
+        return f"--model-dir {model_dir}: no such directory"
+    bad = [m for m in methods.values() if m.status != "ok"]
+    if not bad:
+        return ""
+    return f"{', '.join(m.name for m in bad)} unusable ({bad[0].name}: {bad[0].detail})"
+
+
+def build_methods(names: Sequence[str], model_dir: Optional[Path],
+                  size_m: Optional[float] = None) -> dict[str, Method]:
+    """Instantiate each method; learned ones whose weights are absent are marked ``missing``,
+    ones trained for another map edge length than ``size_m`` (another preset's data) ``error``."""
     out: dict[str, Method] = {}
     for name in names:
         if name in NON_LEARNED:
@@ -143,7 +171,12 @@ def build_methods(names: Sequence[str], model_dir: Optional[Path]) -> dict[str, 
             out[name] = Method(name, "missing", f"ctramp_inference.predictor unavailable ({exc})")
             continue
         try:
-            out[name] = Method(name, "ok", str(model_dir), MapPredictor.load(model_dir, method=name))
+            predictor = MapPredictor.load(model_dir, method=name)
+            if size_m is not None and abs(predictor.cfg.size_m - size_m) > 1e-6:
+                out[name] = Method(name, "error", f"{model_dir}/{name} is for {predictor.cfg.size_m} m maps, "
+                                                  f"the dataset's are {size_m} m")
+                continue
+            out[name] = Method(name, "ok", str(model_dir), predictor)
         except FileNotFoundError as exc:
             out[name] = Method(name, "missing", f"weights not found: {exc}")
         except Exception as exc:  # reported in the table, never silently dropped
@@ -190,7 +223,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--n-envs", type=int, default=200)
     p.add_argument("--samples-per-env", type=int, default=1)
     p.add_argument("--methods", nargs="+", default=list(ALL_METHODS), choices=ALL_METHODS)
-    p.add_argument("--out", type=Path, default=Path("results"))
+    p.add_argument("--out", type=Path, default=Path("runs/benchmark"),
+                   help="report directory (results/ holds the committed reports: name it to update them)")
+    p.add_argument("--allow-missing", action="store_true",
+                   help="report requested methods without weights as 'missing' instead of failing")
     p.add_argument("--seed", type=int, default=0, help="sample choice and bootstrap seed")
     p.add_argument("--n-panels", type=int, default=3, help="sample panels to draw")
     p.add_argument("--no-worse-tol", type=float, default=0.005,
@@ -212,10 +248,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             print(f"ctramp-benchmark: {name} must be >= 1 (got {v})", file=sys.stderr)
             return 2
     from ctramp_inference.evaluation import report
-    args.out.mkdir(parents=True, exist_ok=True)
     if args.data is not None:
         try:
             manifest = load_manifest(args.data)
+            split_error = missing_split(args.data, manifest, args.split)
+            if split_error:
+                print(f"ctramp-benchmark: {split_error}", file=sys.stderr)
+                return 2
             split_seeds = check_unseen(manifest, args.split)
             for other in args.train_data:
                 seen = {int(x) for info in load_manifest(other).get("splits", {}).values()
@@ -225,15 +264,23 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                     raise ValueError(f"{len(leaked)} {args.split} seeds are in {other}: {leaked[:5]}...")
             samples = select_samples(args.data, manifest, args.split, args.n_envs,
                                      args.samples_per_env, args.seed)
-        except (FileNotFoundError, ValueError, KeyError) as exc:
+        except FileNotFoundError as exc:
+            print(f"ctramp-benchmark: {exc}", file=sys.stderr)
+            return 2
+        except (ValueError, KeyError) as exc:
             print(f"ctramp-benchmark: {exc}", file=sys.stderr)
             return 1
         if not samples:
             print(f"ctramp-benchmark: no {args.split} triplets in {args.data}", file=sys.stderr)
             return 1
-        methods = build_methods(args.methods, args.model_dir)
+        methods = build_methods(args.methods, args.model_dir, float(manifest.get("size_m", 30.0)))
         for m in methods.values():
             print(f"{m.name:16s} {m.status:8s} {m.detail}")
+        problem = unusable_methods(methods, args.model_dir)
+        if problem and not args.allow_missing:
+            print(f"ctramp-benchmark: {problem}; pass --allow-missing to report them as missing", file=sys.stderr)
+            return 2
+        args.out.mkdir(parents=True, exist_ok=True)
         result = run(samples, methods, float(manifest.get("size_m", 30.0)), n_panels=args.n_panels)
         summary = summarize(result, seed=args.seed)
         check = target_check(result, summary, args.no_worse_tol, seed=args.seed)
@@ -249,6 +296,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         except (FileNotFoundError, ValueError) as exc:
             print(f"ctramp-benchmark: live bag {args.live_bag}: {exc}", file=sys.stderr)
             return 1
+        args.out.mkdir(parents=True, exist_ok=True)
         live.write_live_section(args.out, series, bag=str(args.live_bag), command=command)
     print(f"report: {args.out / 'benchmark.md'}")
     return 0
