@@ -1,6 +1,8 @@
 """Waypoint navigator, one per robot: our move_base.
 
-Costmap from the robot's own obstacle map (unknown = free) -> A* -> pure pursuit -> (v, w).
+Costmap from the robot's own obstacle map (unknown = free), plus a predicted heightmap with
+confidence when one is given (ctramp_navigation.prediction_costmap: observed cells always win)
+-> A* -> pure pursuit -> (v, w).
 Replans when the map changes (at once if the path became blocked, else at most every
 min_replan_interval_s), every replan_period_s, and after recoveries. Stuck (less than
 stuck_min_progress_m of motion in stuck_timeout_s): back up, rotate, mark the blocked spot
@@ -20,6 +22,8 @@ from ctramp_navigation.costmap import (Costmap, build_costmap, disc_mask, obstac
                                        obstacle_layer_from_grid)
 from ctramp_navigation.navigator_config import NavEvent, NavigatorConfig, NavState
 from ctramp_navigation.planner import PlanResult, path_blocked, plan
+from ctramp_navigation.prediction_costmap import (PlanningLayers, PredictionCostConfig,
+                                                  costmap_with_prediction, planning_layers)
 from ctramp_navigation.pure_pursuit import PurePursuit, wrap_angle
 
 __all__ = ["NavEvent", "Navigator", "NavigatorConfig", "NavState"]
@@ -28,9 +32,12 @@ __all__ = ["NavEvent", "Navigator", "NavigatorConfig", "NavState"]
 class Navigator:
     """Drives one robot through a waypoint sequence. Feed it maps and poses; read (v, w)."""
 
-    def __init__(self, cfg: NavigatorConfig = NavigatorConfig()) -> None:
+    def __init__(self, cfg: NavigatorConfig = NavigatorConfig(),
+                 prediction_cfg: PredictionCostConfig = PredictionCostConfig()) -> None:
         cfg.validate()
+        prediction_cfg.validate()
         self.cfg = cfg
+        self.prediction_cfg = prediction_cfg
         self._follower = PurePursuit(cfg.follower)
         self._waypoints = np.zeros((0, 2))
         self._goal_index = 0
@@ -43,6 +50,8 @@ class Navigator:
         self._origin_xy = (0.0, 0.0)
         self._map_version = 0
         self._planned_map_version = -1
+        self._prediction: tuple[np.ndarray, np.ndarray] | None = None  # (height, confidence)
+        self._prediction_stamp_s = -math.inf
         self._costmap: Costmap | None = None
         # plan / timers
         self._plan: PlanResult | None = None
@@ -82,8 +91,32 @@ class Navigator:
         obstacle, unknown = obstacle_layer_from_elevation(heights, resolution_m)
         self._set_layers(obstacle, unknown, resolution_m, origin_xy)
 
+    def update_prediction(self, height: np.ndarray, confidence: np.ndarray, stamp_s: float) -> bool:
+        """Predicted heightmap (NaN unknown) + confidence [0..1] on the map's grid, made at stamp_s.
+
+        Returns False (and keeps the prediction in use) when stamp_s is older than the stamp of the
+        prediction in use: it was made for a map version already superseded. Raises ValueError
+        when there is no map yet or the shapes differ from it.
+        """
+        if self._obstacle is None:
+            raise ValueError("prediction before any map: its grid cannot be checked")
+        h, c = np.asarray(height, np.float32), np.asarray(confidence, np.float32)
+        if h.shape != self._obstacle.shape or c.shape != self._obstacle.shape:
+            raise ValueError(f"prediction {h.shape} / confidence {c.shape} != map {self._obstacle.shape}")
+        if stamp_s < self._prediction_stamp_s:
+            return False
+        self._prediction, self._prediction_stamp_s = (h, c), float(stamp_s)
+        self._map_version += 1
+        return True
+
+    def clear_prediction(self) -> None:
+        self._prediction, self._prediction_stamp_s = None, -math.inf
+        self._map_version += 1
+
     def _set_layers(self, obstacle: np.ndarray, unknown: np.ndarray, resolution_m: float,
                     origin_xy: tuple[float, float]) -> None:
+        if self._prediction is not None and self._prediction[0].shape != obstacle.shape:
+            self._prediction, self._prediction_stamp_s = None, -math.inf  # another grid
         self._obstacle, self._unknown = obstacle, unknown
         self._resolution_m = float(resolution_m)
         self._origin_xy = (float(origin_xy[0]), float(origin_xy[1]))
@@ -160,6 +193,25 @@ class Navigator:
         """The costmap the last plan (or blocked-path check) used."""
         return self._costmap
 
+    def planning_layers(self) -> PlanningLayers | None:
+        """Own map + prediction per the planning rule (no virtual marks); None before any map."""
+        if self._obstacle is None:
+            return None
+        h, c = self._prediction if self._prediction is not None else (None, None)
+        return planning_layers(self._obstacle, self._unknown, h, c, self._resolution_m,
+                               self.prediction_cfg)
+
+    def current_costmap(self, x: float, y: float) -> Costmap:
+        """The costmap a plan from (x, y) would use now (own map, prediction, virtual marks)."""
+        if self._obstacle is None:
+            raise ValueError("no map yet")
+        return self._build_costmap(x, y)
+
+    @property
+    def map_geometry(self) -> tuple[float, tuple[float, float]]:
+        """(resolution_m, origin_xy) of the current map."""
+        return self._resolution_m, self._origin_xy
+
     @property
     def map_version(self) -> int:
         return self._map_version
@@ -210,14 +262,22 @@ class Navigator:
         obstacle = self._obstacle
         shape = obstacle.shape
         clear = cfg.footprint_clear_radius_m
-        if clear > 0.0:
-            obstacle = obstacle & ~disc_mask(shape, self._resolution_m, self._origin_xy, x, y,
-                                             clear)
+        footprint = (disc_mask(shape, self._resolution_m, self._origin_xy, x, y, clear)
+                     if clear > 0.0 else np.zeros(shape, bool))
+        obstacle = obstacle & ~footprint
+        marks = np.zeros(shape, bool)
         for mx, my in self._marks:
-            obstacle = obstacle | disc_mask(shape, self._resolution_m, self._origin_xy, mx, my,
-                                            cfg.stuck_mark_radius_m)
-        cm = build_costmap(obstacle, self._resolution_m, cfg.costmap, self._unknown,
-                           self._origin_xy)
+            marks |= disc_mask(shape, self._resolution_m, self._origin_xy, mx, my,
+                               cfg.stuck_mark_radius_m)
+        if self._prediction is None:
+            cm = build_costmap(obstacle | marks, self._resolution_m, cfg.costmap, self._unknown,
+                               self._origin_xy)
+        else:
+            layers = planning_layers(obstacle, self._unknown, *self._prediction, self._resolution_m,
+                                     self.prediction_cfg)
+            layers.predicted_obstacle_p[footprint] = 0.0  # the robot stands there: not a wall
+            cm = costmap_with_prediction(layers, self._resolution_m, cfg.costmap,
+                                         self.prediction_cfg, self._origin_xy, marks)
         # let the robot leave the inflation band it may be sitting in
         cm = cm.with_cleared_disc(x, y, max(clear, cfg.costmap.robot_radius_m))
         self._costmap = cm
