@@ -2,6 +2,7 @@
 
     ctramp-predict --heightmap H.npy --trajectory T.csv --out P.npy [--png P.png]
                    [--model-dir models] [--method vae_cl] [--region-threshold 0.5]
+    ctramp-predict --dataset data/dataset --split test --index 0 --out P.npy   # input from a triplet
 
 Formats:
 - ``H.npy``: (C, C) float heights [m] in the A[j, i] layout (row j = y, column i = x, row 0 at
@@ -45,6 +46,28 @@ def read_trajectory_csv(path: str | Path) -> np.ndarray:
     return np.asarray(pts, dtype=np.float64).reshape(-1, 2)
 
 
+def read_dataset_sample(dataset: str | Path, split: str, index: int) -> tuple[np.ndarray, np.ndarray]:
+    """Triplet ``index`` of ``split`` (shard order) -> (observer heightmap (C, C), peer trajectory (N, 2))."""
+    import json
+    dataset = Path(dataset)
+    manifest_path = dataset / "manifest.json"
+    if not manifest_path.is_file():
+        raise ValueError(f"{manifest_path}: no dataset manifest (build it with ctramp-build-dataset)")
+    shards = json.loads(manifest_path.read_text()).get("splits", {}).get(split, {}).get("triplet_shards", [])
+    if not shards:
+        raise ValueError(f"{dataset}: no {split!r} triplets (ctramp-build-dataset --test-seeds / --val-seeds)")
+    seen = 0
+    for shard in shards:
+        with np.load(dataset / shard) as f:
+            n = f["env_seed"].shape[0]
+            if index < seen + n:
+                row = index - seen
+                traj = f["peer_traj"][row, :int(f["peer_traj_len"][row])]
+                return f["input_height"][row].astype(np.float32), traj.astype(np.float64)
+        seen += n
+    raise ValueError(f"{dataset}: --index {index} out of range, split {split!r} has {seen} triplets")
+
+
 def save_png(path: str | Path, height: np.ndarray, pred: Prediction, traj: np.ndarray, size_m: float) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -67,17 +90,25 @@ def save_png(path: str | Path, height: np.ndarray, pred: Prediction, traj: np.nd
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="ctramp-predict", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--heightmap", required=True)
-    ap.add_argument("--trajectory", required=True)
+    ap.add_argument("--heightmap", help="H.npy observed heightmap (or --dataset)")
+    ap.add_argument("--trajectory", help="T.csv peer trajectory (or --dataset)")
+    ap.add_argument("--dataset", help="take heightmap and peer trajectory from a dataset triplet instead")
+    ap.add_argument("--split", default="test", help="--dataset split")
+    ap.add_argument("--index", type=int, default=0, help="--dataset triplet index in the split")
     ap.add_argument("--out", required=True)
     ap.add_argument("--png", default=None)
     ap.add_argument("--model-dir", default="models")
     ap.add_argument("--method", default="vae_cl", choices=METHODS)
     ap.add_argument("--region-threshold", type=float, default=None)
     args = ap.parse_args(argv)
+    if (args.dataset is None) == (args.heightmap is None or args.trajectory is None):
+        ap.error("give --heightmap and --trajectory, or --dataset")
     try:
-        height = np.load(args.heightmap, allow_pickle=False).astype(np.float32)
-        traj = read_trajectory_csv(args.trajectory)
+        if args.dataset is not None:
+            height, traj = read_dataset_sample(args.dataset, args.split, args.index)
+        else:
+            height = np.load(args.heightmap, allow_pickle=False).astype(np.float32)
+            traj = read_trajectory_csv(args.trajectory)
         predictor = MapPredictor.load(args.model_dir, args.method)
         pred = predictor.predict(height, traj, region_threshold=args.region_threshold)
     except (OSError, ValueError, ModelLoadError) as exc:

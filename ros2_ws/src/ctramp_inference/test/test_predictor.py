@@ -109,3 +109,10 @@ def test_predict_cli(trained, tmp_path):
     (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
     assert predict_main(["--heightmap", str(tmp_path / "H.npy"), "--trajectory", str(tmp_path / "bad.csv"),
                          "--out", str(tmp_path / "Q.npy"), "--model-dir", str(model_dir)]) == 2
+    # the same sample straight from the dataset (test triplet 0) gives the same prediction
+    data = model_dir.parents[1] / "data"
+    assert predict_main(["--dataset", str(data), "--split", "test", "--index", "0", "--out", str(tmp_path / "D.npy"),
+                         "--model-dir", str(model_dir), "--method", "vae_traj_raster"]) == 0
+    np.testing.assert_array_equal(np.load(tmp_path / "D.npy"), out)
+    assert predict_main(["--dataset", str(data), "--index", "999", "--out", str(tmp_path / "E.npy"),
+                         "--model-dir", str(model_dir)]) == 2
