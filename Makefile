@@ -27,13 +27,18 @@ $(VENV)/.pkgs-stamp: $(VENV)/.deps-stamp $(foreach p,$(PKGS),$(p)/setup.py $(p)/
 	$(PY) -m pip install -q --no-deps --no-build-isolation $(foreach p,$(PKGS),-e $(p))
 	touch $@
 
+# Optional extras that only the tests need (make run does without): Ray for --ray.
+$(VENV)/.ray-stamp: requirements-ray.txt $(VENV)/.deps-stamp
+	$(PY) -m pip install -q -r requirements-ray.txt
+	touch $@
+
 msgs: $(VENV)/.deps-stamp
 	VENV=$(abspath $(VENV)) tools/build_msgs.sh
 
 run: setup
 	$(PY) run_stack.py $(ARGS)
 
-test: setup
+test: setup $(VENV)/.ray-stamp
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 clean:

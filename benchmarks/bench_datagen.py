@@ -2,10 +2,13 @@
 
     .venv/bin/python benchmarks/bench_datagen.py                       # defaults: 3 runs x 2 envs, 2 workers
     .venv/bin/python benchmarks/bench_datagen.py --runs 5 --envs 4 --sim-seconds 150 --workers 2
+    .venv/bin/python benchmarks/bench_datagen.py --envs 4 --ray local   # the same on Ray tasks
 
 Prints per run and the median of: map-completion triplets per hour (with the 4 rotations, and
 per rotation = distinct observer/peer/time triplets), pairs per hour, wall seconds per
 environment, bag size per environment. Every run uses fresh seeds in a temporary directory.
+With --ray, Ray is started (or joined) once before the runs and its start-up time is printed
+apart: the runs measure the engine's steady-state throughput, as on a long cluster run.
 """
 from __future__ import annotations
 
@@ -26,7 +29,8 @@ def one_run(root: Path, first_seed: int, opts) -> dict:
     t0 = time.perf_counter()
     rc = generate_main(["--out", str(bags), "--seeds", f"{first_seed}:{first_seed + opts.envs}",
                         "--workers", str(opts.workers), "--sim-seconds", str(opts.sim_seconds),
-                        "--robots", str(opts.robots), "--no-progress"])
+                        "--robots", str(opts.robots), "--no-progress",
+                        *(["--ray", opts.ray] if opts.ray else [])])
     t_gen = time.perf_counter() - t0
     if rc != 0:
         raise SystemExit(f"generation failed with exit code {rc}")
@@ -56,11 +60,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--robots", type=int, default=2)
     p.add_argument("--sim-seconds", type=float, default=150.0)
     p.add_argument("--cells", type=int, default=128, help="dataset map cells")
+    p.add_argument("--ray", default=None, metavar="ADDRESS", help="generate on Ray (local, auto, HOST:PORT)")
+    p.add_argument("--seed-offset", type=int, default=10_000, help="first seed (alternate engines on new seeds)")
     opts = p.parse_args(argv)
+    if opts.ray:
+        from ctramp_datasets import ray_runner
+        t0 = time.perf_counter()
+        ray_runner.connect(opts.ray, opts.workers)
+        print(f"Ray ({opts.ray}) started in {time.perf_counter() - t0:.1f} s (not counted in the runs)", flush=True)
     results = []
     for run in range(opts.runs):
         with tempfile.TemporaryDirectory(prefix="bench_datagen_") as tmp:
-            r = one_run(Path(tmp), 10_000 + run * opts.envs, opts)
+            r = one_run(Path(tmp), opts.seed_offset + run * opts.envs, opts)
         results.append(r)
         print(f"run {run}: {r['triplets']} triplets, {r['pairs']} pairs in {r['wall_s']:.1f} s "
               f"(generate {r['gen_s']:.1f} s, build {r['build_s']:.1f} s); "
@@ -69,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
               flush=True)
     med = {k: statistics.median(r[k] for r in results) for k in results[0]}
     print(f"median over {opts.runs} runs ({opts.envs} envs x {opts.sim_seconds:g} s sim, {opts.robots} robots, "
-          f"{opts.workers} workers, {opts.cells}-cell shards):")
+          f"{opts.workers} workers, {opts.cells}-cell shards, {'Ray ' + opts.ray if opts.ray else 'process pool'}):")
     print(f"  triplets/hour           {med['triplets_per_h']:.0f}  (all rotations)")
     print(f"  triplets/hour unrotated {med['triplets_per_h_unrotated']:.0f}")
     print(f"  pairs/hour              {med['pairs_per_h']:.0f}")

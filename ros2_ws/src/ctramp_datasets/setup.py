@@ -16,6 +16,7 @@ setup(
         ("share/" + package_name + "/config", glob("config/*")),
     ],
     install_requires=["setuptools"],
+    extras_require={"ray": ["ray==2.60.0"]},  # --ray; the same pin as requirements-ray.txt
     zip_safe=True,
     maintainer="CTrAMP-ROS developers",
     maintainer_email="dev@ctramp-ros.invalid",

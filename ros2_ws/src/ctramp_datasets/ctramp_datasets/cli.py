@@ -3,10 +3,12 @@
     ctramp-generate-dataset --out data/bags --seeds 0:100 --workers 2
     ctramp-generate-dataset --out data/bags_test --seeds 1000000:1000020     # held-out test seeds
     ctramp-generate-dataset --out /tmp/bags --seeds 0:3 --sim-seconds 20 --cells 128   # quick look
+    ctramp-generate-dataset --out /shared/bags --seeds 0:2000 --ray HEAD:6379   # on a Ray cluster
 
 Each environment goes to <out>/env_<seed:06d>/ (a rosbag2 directory) and gets a DONE file
 (json) when complete. A rerun skips environments with DONE and regenerates the others
-(a partial directory from an interrupted run is removed first). Same seed + options = same bag.
+(a partial directory from an interrupted run is removed first). Same seed + options = same bag,
+whichever engine runs it: the local process pool (--workers) or Ray tasks (--ray, see ray_runner).
 """
 from __future__ import annotations
 
@@ -67,6 +69,12 @@ def _limit_threads() -> None:
         sys.modules["torch"].set_num_threads(1)
 
 
+def generate_one_single_threaded(args: tuple) -> dict:
+    """Ray task entry point: Ray's workers get no pool initializer, so limit threads here."""
+    _limit_threads()
+    return generate_one(args)
+
+
 def generate_one(args: tuple) -> dict:
     """Generate one environment (worker entry point). Returns a status dict, never raises."""
     seed, out, cfg = args
@@ -98,7 +106,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", required=True, help="seeds: 'A:B' (half-open), 'N' or a comma list")
     p.add_argument("--robots", type=int, default=2, help="robots per environment (2..6)")
     p.add_argument("--sim-seconds", type=float, default=150.0, help="simulated seconds per environment")
-    p.add_argument("--workers", type=int, default=2, help="parallel worker processes")
+    p.add_argument("--workers", type=int, default=2, help="parallel worker processes (--ray local: Ray CPUs)")
+    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                   help="run environments as Ray tasks: 'local' (the default: a private instance with "
+                        "--workers CPUs), 'auto' (the cluster this machine joined) or HOST:PORT / "
+                        "ray://HOST:PORT; needs requirements-ray.txt; --out must be shared by all nodes")
+    p.add_argument("--retries", type=int, default=2,
+                   help="with --ray: resubmit a failed or lost environment up to this many times")
     p.add_argument("--with-points", action="store_true", help="also record /robotN/points (PointCloud2 in robotN/lidar, as the live sim publishes them)")
     p.add_argument("--with-variance", action="store_true", help="store the elevation-map variance layer too")
     p.add_argument("--lidar-rate-hz", type=float, default=2.0, help="LiDAR scans per second (live: 10)")
@@ -137,6 +151,8 @@ def main(argv: list[str] | None = None) -> int:
         seeds = parse_seeds(opts.seeds)
         if opts.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {opts.workers}")
+        if opts.retries < 0:
+            raise ValueError(f"--retries must be >= 0, got {opts.retries}")
         if opts.robots < 2:
             raise ValueError(f"--robots must be >= 2 (map completion needs a peer), got {opts.robots}")
         cfg = config_from_args(opts)
@@ -159,8 +175,19 @@ def main(argv: list[str] | None = None) -> int:
     failures: list[dict] = []
     bar = tqdm(total=len(todo), unit="env", disable=opts.no_progress, file=sys.stderr)
     jobs = [(s, str(out), cfg) for s in todo]
+    pool = results = None
+    owns_ray = False
     try:
-        if opts.workers == 1:
+        if opts.ray is not None:
+            from ctramp_datasets import ray_runner
+            try:
+                owns_ray = ray_runner.connect(opts.ray, opts.workers)
+            except ray_runner.RayUnavailable as exc:
+                bar.close()
+                print(f"ctramp-generate-dataset: {exc}", file=sys.stderr)
+                return 2
+            results = ray_runner.run_tasks(generate_one_single_threaded, jobs, opts.retries)
+        elif opts.workers == 1:
             _limit_threads()
             results = map(generate_one, jobs)
             pool = None
@@ -173,7 +200,8 @@ def main(argv: list[str] | None = None) -> int:
             bar.update(1)
             if not res["ok"]:
                 failures.append(res)
-                bar.write(f"env {res['seed']}: FAILED {res['error']}")
+                tries = f" after {res['attempts']} attempts" if res.get("attempts", 1) > 1 else ""
+                bar.write(f"env {res['seed']}: FAILED{tries} {res['error']}")
                 if res.get("enospc"):
                     bar.write(f"ctramp-generate-dataset: disk full writing {out}; finished environments are "
                               "intact, free space and rerun to continue")
@@ -188,10 +216,19 @@ def main(argv: list[str] | None = None) -> int:
         bar.close()
         print("ctramp-generate-dataset: interrupted; rerun to resume", file=sys.stderr)
         return 130
+    finally:
+        if hasattr(results, "close"):
+            results.close()  # Ray: cancel what is still pending (after a disk-full break)
+        if owns_ray:
+            from ctramp_datasets import ray_runner
+            ray_runner.shutdown()
     bar.close()
     wall = time.perf_counter() - t0
     print(f"ctramp-generate-dataset: {len(todo) - len(failures)} generated, {len(failures)} failed "
           f"in {wall:.1f} s", file=sys.stderr)
+    if failures:
+        print("ctramp-generate-dataset: failed seeds: " + ",".join(str(f["seed"]) for f in sorted(
+            failures, key=lambda f: f["seed"])) + " (rerun to retry them)", file=sys.stderr)
     return 1 if failures else 0
 
 
