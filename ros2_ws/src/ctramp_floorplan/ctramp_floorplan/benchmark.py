@@ -50,7 +50,7 @@ def evaluate(model: torch.nn.Module, codes: np.ndarray, target_cells: int, thres
     kept = {m: {} for m in methods}
     times = {m: [] for m in methods}
     for i0 in range(0, n, batch_size):
-        batch = np.asarray(codes[i0:i0 + batch_size])
+        batch = np.array(codes[i0:i0 + batch_size])  # a writable copy of the memory map
         masks = score_masks(batch, target_cells)
         t = time.perf_counter()
         p = predict_obstacle_prob(model, torch.from_numpy(batch), target_cells).numpy()
@@ -70,11 +70,11 @@ def evaluate(model: torch.nn.Module, codes: np.ndarray, target_cells: int, thres
 
 
 def single_crop_ms(model: torch.nn.Module, codes: np.ndarray, target_cells: int, n: int = 20) -> float:
-    one = torch.from_numpy(np.asarray(codes[:1]))
+    one = torch.from_numpy(np.array(codes[:1]))
     predict_obstacle_prob(model, one, target_cells)  # warm-up
     ts = []
     for i in range(min(n, codes.shape[0])):
-        x = torch.from_numpy(np.asarray(codes[i:i + 1]))
+        x = torch.from_numpy(np.array(codes[i:i + 1]))
         t = time.perf_counter()
         predict_obstacle_prob(model, x, target_cells)
         ts.append(time.perf_counter() - t)

@@ -8,6 +8,8 @@ is tn / (tn + fn) and free recall tn / (tn + fp). Two scorings are used:
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 METRIC_KEYS = ("accuracy", "free_precision", "free_recall", "obstacle_precision", "obstacle_recall")
@@ -48,4 +50,6 @@ def bootstrap_ci(per_crop: np.ndarray, groups: np.ndarray, n_boot: int = 1000, s
         for k in METRIC_KEYS:
             draws[k].append(s[k])
     lo, hi = 100 * (1 - level) / 2, 100 * (1 + level) / 2
-    return {k: [float(np.nanpercentile(v, lo)), float(np.nanpercentile(v, hi))] for k, v in draws.items()}
+    with warnings.catch_warnings():  # a metric with no positives is NaN in every draw
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return {k: [float(np.nanpercentile(v, lo)), float(np.nanpercentile(v, hi))] for k, v in draws.items()}

@@ -95,3 +95,18 @@ def test_directory_loader_keeps_going_past_a_bad_file(tmp_path):
     assert [p.name for p, _ in out] == ["a.xml", "b.xml"]
     assert not isinstance(out[0][1], Exception) and isinstance(out[1][1], KTHFormatError)
     assert np.any(out[0][1].grid == FREE)
+
+
+def test_generate_stats_from_a_kth_directory_skips_bad_files(tmp_path):
+    import json
+
+    from ctramp_floorplan.generate import main
+    kth = tmp_path / "kth"
+    kth.mkdir()
+    (kth / "a.xml").write_text(KTH_XML)
+    (kth / "b.xml").write_text(KTH_XML.replace("<floor ", "<flor ").replace("</floor>", "</flor>"))
+    with pytest.warns(UserWarning, match=r"b\.xml: root element <flor .*skipped"):
+        assert main(["--config", "cpu", "--out", str(tmp_path / "out"), "--kth-dir", str(kth), "--stats-only"]) == 0
+    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert manifest["source"].startswith("kth:") and manifest["statistics_all"]["plans"] == 1
+    assert manifest["statistics_all"]["rooms"] == 2
