@@ -6,7 +6,9 @@ DELIVERED (arrived: acknowledged) or ABANDONED (dropout: never sent). The drop
 is simulated here, so the link behaves like an acknowledged radio whose ack
 timeout is one tick: a dropped message leaves its points PENDING and they go
 again on the next tick; a message still in flight when the link closes is lost
-the same way. Nothing here reads a clock: ``step`` takes ``now_s``.
+the same way. ``resync`` is for a destination that lost what it held (its receiver
+restarted): every DELIVERED point becomes PENDING again and is resent under the same
+range rules, counted in ``points_resent``. Nothing here reads a clock: ``step`` takes ``now_s``.
 """
 from __future__ import annotations
 
@@ -65,6 +67,8 @@ class LinkStats:
     bytes_delivered: int = 0
     send_events: int = 0  # ticks on which the link transmitted anything
     heightmap_equivalent_bytes: int = 0  # one heightmap per send event
+    resyncs: int = 0  # times the destination asked for everything again
+    points_resent: int = 0  # points sent again after a resync (also in points_sent)
 
 
 class RadioLink:
@@ -78,6 +82,7 @@ class RadioLink:
         self.sequence = 0
         self.is_open = False
         self._state = np.empty(0, dtype=np.int8)
+        self._resend = np.empty(0, dtype=bool)  # delivered before a resync, not yet resent
         self._generation = 0
         self._frac_dropout_done = False
         self._dropped_blocks: dict[int, bool] = {}
@@ -110,6 +115,16 @@ class RadioLink:
     def in_flight(self) -> int:
         return len(self._queue)
 
+    def resync(self) -> int:
+        """The destination lost its copy: every delivered point is pending again (returns how many).
+
+        Points in flight stay in flight (they still arrive); abandoned points stay abandoned."""
+        delivered = self._state == DELIVERED
+        self._state[delivered] = PENDING
+        self._resend |= delivered
+        self.stats.resyncs += 1
+        return int(np.count_nonzero(delivered))
+
     # --- one tick ------------------------------------------------------------
     def step(self, now_s: float, store: TrajectoryStore, is_open: bool) -> list[Transmission]:
         """Advance the link to now_s; returns the transmissions that arrive now."""
@@ -126,6 +141,7 @@ class RadioLink:
         if store.generation != self._generation:  # source restarted its recording
             self._generation = store.generation
             self._state = np.empty(0, dtype=np.int8)
+            self._resend = np.empty(0, dtype=bool)
             self._frac_dropout_done = False
             self._dropped_blocks.clear()
         old = self._state.size
@@ -135,8 +151,10 @@ class RadioLink:
             if self.config.dropout_probability > 0.0:
                 self._apply_block_dropout(grown, old, store.length)
             self._state = grown
+            self._resend = np.concatenate([self._resend, np.zeros(store.length - old, dtype=bool)])
         elif store.length < old:  # cannot happen without a generation change; stay safe
             self._state = self._state[: store.length].copy()
+            self._resend = self._resend[: store.length].copy()
 
     def _block_dropped(self, block: int) -> bool:
         if block not in self._dropped_blocks:
@@ -192,6 +210,7 @@ class RadioLink:
                 self.stats.messages_sent += 1
                 self.stats.points_sent += tx.n_points
                 self.stats.bytes_sent += tx.wire_bytes
+                self.stats.points_resent += int(np.count_nonzero(self._resend[lo:hi]))
                 if self.config.drop_probability > 0.0 and self._rng.random() < self.config.drop_probability:
                     self.stats.messages_dropped += 1
                     continue
@@ -236,6 +255,7 @@ class RadioLink:
                 span[span == IN_FLIGHT] = PENDING
                 continue
             span[span == IN_FLIGHT] = DELIVERED
+            self._resend[tx.first_index: tx.first_index + tx.n_points] = False
             self.stats.messages_delivered += 1
             self.stats.points_delivered += tx.n_points
             self.stats.bytes_delivered += tx.wire_bytes

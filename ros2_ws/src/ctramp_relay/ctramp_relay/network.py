@@ -62,6 +62,13 @@ class RadioNetwork:
             return StoreResult(False, reason=f"robot_id {claimed_robot_id!r} in a message on {robot_id}'s topic")
         return self.stores[robot_id].update(first_index, stamps, x, y, z)
 
+    def resync(self, destination: str) -> int:
+        """destination's receiver restarted: resend it every peer's whole trajectory (within the
+        range rules, on the next ticks). Returns the number of points that will go again."""
+        if destination not in self.stores:
+            raise KeyError(f"unknown robot id {destination!r}")
+        return sum(link.resync() for (_, dst), link in self.links.items() if dst == destination)
+
     # --- the radio ----------------------------------------------------------
     def distance_m(self, a: str, b: str) -> float | None:
         pa, pb = self.positions.get(a), self.positions.get(b)
@@ -117,4 +124,6 @@ class RadioNetwork:
             "send_events": s.send_events,
             "heightmap_equivalent_bytes": s.heightmap_equivalent_bytes,
             "heightmap_to_trajectory_ratio": round(ratio, 2),
+            "resyncs": s.resyncs,
+            "points_resent": s.points_resent,
         }

@@ -2,7 +2,10 @@
 
 Subscribes every robot's /<id>/trajectory and /<id>/odom; while two robots are
 within comm_range_m of each other it delivers each one's trajectory to the
-other on /<id>/peer_trajectories (only trajectories travel, never maps). Link
+other on /<id>/peer_trajectories (only trajectories travel, never maps).
+Crash recovery: a new subscriber on /<id>/peer_trajectories (a restarted inference node) or a
+std_msgs/String "<id>" on /relay/resync makes every link to <id> resend its whole trajectory
+(within range rules); a restarted relay rebuilds its stores from the latched trajectories. Link
 logic, faults and accounting live in the ctramp_relay core modules; this node only converts
 messages and keeps time. Per-link figures go to /relay/diagnostics and to the
 log at shutdown.
@@ -18,9 +21,11 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
+from std_msgs.msg import String
 
 from ctramp_msgs.msg import PeerTrajectoryUpdate, Trajectory
 from ctramp_common.conversions import float32_array, float64_array
@@ -108,8 +113,11 @@ class RelayNode(Node):
             raise ValueError(f"invalid relay parameter: {text}") from exc
         self.rejected: dict[str, int] = {r: 0 for r in self.robot_ids}
         self.serialized_bytes = {link: 0 for link in self.network.links}
-        self._peer_pubs = {r: self.create_publisher(PeerTrajectoryUpdate, f"/{r}/peer_trajectories", PEER_QOS)
-                           for r in self.robot_ids}
+        self._peer_pubs = {r: self.create_publisher(
+            PeerTrajectoryUpdate, f"/{r}/peer_trajectories", PEER_QOS,
+            event_callbacks=PublisherEventCallbacks(matched=lambda info, r=r: self._on_matched(r, info)))
+            for r in self.robot_ids}
+        self.create_subscription(String, "/relay/resync", self._on_resync_request, 10)
         for r in self.robot_ids:
             self.create_subscription(Trajectory, f"/{r}/trajectory",
                                      lambda msg, r=r: self._on_trajectory(r, msg), TRAJECTORY_QOS)
@@ -130,6 +138,23 @@ class RelayNode(Node):
                                                 claimed_robot_id=msg.robot_id)
         if not result.accepted:
             self._reject(robot_id, "trajectory", result.reason)
+
+    def _on_matched(self, robot_id: str, info: Any) -> None:
+        if info.total_count_change > 0:  # a new receiver: it holds nothing yet
+            self._resync(robot_id, f"new subscriber on /{robot_id}/peer_trajectories")
+
+    def _on_resync_request(self, msg: String) -> None:
+        rid = msg.data.strip()
+        if rid not in self._peer_pubs:
+            self.get_logger().warning(f"ignored resync request for {rid[:40]!r}: not one of {self.robot_ids}",
+                                      throttle_duration_sec=5.0)
+            return
+        self._resync(rid, "resync requested on /relay/resync")
+
+    def _resync(self, robot_id: str, why: str) -> None:
+        n = self.network.resync(robot_id)
+        if n:
+            self.get_logger().info(f"{why}: resending {n} trajectory points to {robot_id}")
 
     def _on_odom(self, robot_id: str, msg: Odometry) -> None:
         pos = msg.pose.pose.position

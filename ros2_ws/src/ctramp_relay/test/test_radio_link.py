@@ -253,3 +253,51 @@ def test_unknown_robots_and_bad_positions_rejected() -> None:
 def test_config_validation_names_the_field(kwargs: dict, name: str) -> None:
     with pytest.raises(ValueError, match=name):
         RadioConfig(**kwargs)
+
+
+def test_resync_resends_whole_trajectory_to_a_restarted_receiver_with_exact_accounting() -> None:
+    team = Team(RadioConfig(comm_range_m=10.0, max_points_per_msg=200, seed=3), n_points=500)
+    team.place(5.0)
+    team.run(3)
+    link = team.net.links[("robot2", "robot1")]
+    assert team.rx["robot1"].contiguous_length("robot2") == 500
+    before = dict(link.stats.__dict__)
+    team.rx["robot1"] = PeerTrajectoryReceiver(self_id="robot1")        # the receiver restarted empty
+    team.net.update_position("robot2", 30.0, 0.0)                        # out of range: nothing is sent
+    assert team.net.resync("robot1") == 500                              # robot2 -> robot1 only
+    team.run(3)
+    assert team.rx["robot1"].contiguous_length("robot2") == 0 and link.points_pending == 500
+    team.place(5.0)                                                      # back in range: whole trajectory again
+    team.run(3)
+    rx = team.rx["robot1"]
+    assert rx.contiguous_length("robot2") == 500 and rx.is_complete("robot2")
+    report = team.net.link_report("robot2", "robot1")
+    assert report["resyncs"] == 1 and report["points_resent"] == 500
+    assert report["points_delivered_distinct"] == 500 and report["points_pending"] == 0
+    s = link.stats
+    assert s.points_sent == before["points_sent"] + 500 and s.points_delivered == before["points_delivered"] + 500
+    assert s.messages_sent == before["messages_sent"] + 3 and s.messages_delivered == before["messages_delivered"] + 3
+    assert s.bytes_delivered > before["bytes_delivered"] and s.bytes_sent == s.bytes_delivered
+    # robot1 -> robot2 was not resynced; new points after the resync are not counted as resent.
+    assert team.net.link_report("robot1", "robot2")["points_resent"] == 0
+    s2, x2, y2 = line_trajectory(520, 50.0)
+    assert team.net.update_trajectory("robot2", 0, s2, x2, y2).accepted
+    team.run(2)
+    assert rx.contiguous_length("robot2") == 520 and team.net.link_report("robot2", "robot1")["points_resent"] == 500
+    with pytest.raises(KeyError):
+        team.net.resync("robot9")
+
+
+def test_resync_with_drops_counts_every_resent_transmission() -> None:
+    team = Team(RadioConfig(drop_probability=0.3, max_points_per_msg=50, seed=1), n_points=300)
+    team.place(5.0)
+    team.run(40)
+    link = team.net.links[("robot1", "robot2")]
+    assert link.points_delivered_now == 300
+    sent_before = link.stats.points_sent
+    team.rx["robot2"] = PeerTrajectoryReceiver(self_id="robot2")
+    team.net.resync("robot2")
+    team.run(40)
+    assert team.rx["robot2"].contiguous_length("robot1") == 300
+    dropped_points = link.stats.points_sent - sent_before - 300
+    assert link.stats.points_resent == 300 + dropped_points >= 300
