@@ -26,7 +26,7 @@
   <exec_depend>python3-websockets</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-httpx</test_depend>
+  <test_depend>python3-httpx2-pip</test_depend>
   <test_depend>python3-playwright-pip</test_depend>
   <test_depend>chromium</test_depend>
 

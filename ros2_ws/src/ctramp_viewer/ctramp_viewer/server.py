@@ -257,6 +257,7 @@ class WebServer:
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             self.sock.bind((host, port))
+            self.sock.listen(128)  # now a second viewer on this port fails here, not later
         except OSError as exc:
             self.sock.close()
             raise ValueError(f"cannot serve on {host}:{port}: {exc.strerror or exc}") from None
