@@ -9,7 +9,7 @@ B=.venv/bin
 $B/ctramp-generate-dataset --out data/bags --seeds 0:107 --workers 2 --sim-seconds 120
 $B/ctramp-generate-dataset --out data/bags_test --seeds 1000000:1000200 --workers 2 --sim-seconds 60
 # 2. shards: train/val with 4 rotations; test with one rotation (one sample per environment is used)
-$B/ctramp-build-dataset --bags data/bags --out data/dataset --cells 128
+$B/ctramp-build-dataset --bags data/bags --out data/dataset --cells 128 --val-seeds ends-in-9
 $B/ctramp-build-dataset --bags data/bags_test --out data/dataset_test --cells 128 --rotations 0
 # 3. CTrAMP, then the three map-completion ensembles (cpu preset, time-budgeted)
 $B/ctramp-train --config cpu --data data/dataset --out runs/cpu --stage all
