@@ -8,9 +8,10 @@
 Processes: ctramp_sim (world, unless --no-sim), per robot: mapping, navigator and inference,
 the trajectory relay, and optionally the recorder. Each child's output is prefixed with its
 name. Supervision policy (see README "Supervision"): a child that exits is reported by name
-with its exit code; per-robot nodes are restarted up to --max-restarts times, except on exit
-code 2 (configuration error: missing/corrupt model, bad parameter), which shuts the stack
-down, as does the death of the sim, the relay or the recorder. Ctrl-C / SIGTERM stops every
+with its exit code; per-robot nodes and the relay are restarted up to --max-restarts times,
+except on exit code 2 (configuration error: missing/corrupt model, bad parameter), which shuts
+the stack down, as does the death of the sim or the recorder. Each start is a fresh run in
+<log-dir>/<run>/ (mapping checkpoints in its checkpoints/); --resume continues the last one. Ctrl-C / SIGTERM stops every
 child within 5 s (SIGINT, then SIGTERM, then SIGKILL) and finalizes a recording.
 """
 from __future__ import annotations
@@ -51,7 +52,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--real-time", type=float, default=1.0,
                    help="sim speed target as a real-time factor (0 = as fast as possible)")
     p.add_argument("--max-restarts", type=int, default=2, help="restarts per per-robot node")
-    p.add_argument("--log-dir", type=Path, default=None, help="also write each child's log here")
+    p.add_argument("--log-dir", type=Path, default=None,
+                   help="also write each child's log here; runs (with their map checkpoints) live in "
+                        "<log-dir>/<run>/ (default logs/)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the last run: mapping nodes restore its checkpoints (default: a fresh run)")
     p.add_argument("--status-period", type=float, default=2.0, help="status line period [s]")
     args = p.parse_args(argv)
     if not 1 <= args.robots <= 6:

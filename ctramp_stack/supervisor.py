@@ -4,10 +4,10 @@ Supervision policy (also in README.md):
 - every child runs in its own process group; its stdout/stderr lines are printed prefixed with
   ``[name]`` (and copied to ``--log-dir/name.log`` when given);
 - a child that exits is reported by name with its exit code;
-- per-robot nodes (mapping, navigator, inference) are restarted, at most ``--max-restarts``
+- per-robot nodes (mapping, navigator, inference) and the relay are restarted, at most ``--max-restarts``
   times each, with a 1 s back-off; exit code 2 means a configuration error (missing or corrupt
   model, bad parameter) and is never retried;
-- the death of a global node (sim, relay, recorder), exhausted restarts or a configuration error
+- the death of a global node (sim, recorder), exhausted restarts or a configuration error
   shut the whole stack down in reverse start order, and run_stack exits non-zero;
 - Ctrl-C / SIGTERM: SIGINT to every child (recorder last, so it records to the end), SIGTERM
   after 2.5 s, SIGKILL after 4 s: everything is gone within 5 s.
@@ -23,6 +23,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Optional
+
+from ctramp_stack.runs import checkpoint_dir, prepare_run_dir
 
 CONFIG_ERROR_EXIT = 2
 
@@ -99,8 +101,10 @@ def build_specs(args) -> list[ChildSpec]:
             "real_time_factor": float(args.real_time)}, pf)], restartable=False))
     for k, rid in enumerate(robots, start=1):
         common = {"use_sim_time": sim_time, "robot_id": rid}
+        run_dir = getattr(args, "run_dir", None)
+        mapping = {**common, "checkpoint_dir": str(checkpoint_dir(run_dir))} if run_dir else common
         specs.append(ChildSpec(f"mapping.{rid}", [py, "-m", "ctramp_mapping.mapping_node",
-                                                  *ros_args(f"/{rid}", common, pf)], restartable=True))
+                                                  *ros_args(f"/{rid}", mapping, pf)], restartable=True))
         if not args.no_sim:
             specs.append(ChildSpec(f"navigator.{rid}", [py, "-m", "ctramp_navigation.navigator_node", *ros_args(
                 f"/{rid}", {**common, "seed": args.seed * 10 + k}, pf)], restartable=True))
@@ -109,7 +113,7 @@ def build_specs(args) -> list[ChildSpec]:
                 f"/{rid}", {**common, "model_dir": str(args.model_dir)}, pf)], restartable=True))
     specs.append(ChildSpec("relay", [py, "-m", "ctramp_relay.relay_node", *ros_args(None, {
         "use_sim_time": sim_time, "robot_ids": robots, "comm_range_m": float(args.comm_range)}, pf)],
-        restartable=False))
+        restartable=True))  # rebuilds from the latched trajectory topics
     if args.record is not None:
         specs.append(ChildSpec("recorder", [py, "-m", "ctramp_tools.recorder", "--all",
                                             "--output", str(args.record)], restartable=False, order=1))
@@ -238,6 +242,13 @@ def run(args) -> int:
             printer.line(f"[run_stack] error: model files missing in {args.model_dir}: {', '.join(missing)}; "
                          "train them (README 'Training') or pass --no-inference")
             return CONFIG_ERROR_EXIT
+    try:
+        args.run_dir = prepare_run_dir(args.log_dir, getattr(args, "resume", False))
+    except (FileNotFoundError, OSError) as exc:
+        printer.line(f"[run_stack] error: {exc}")
+        return CONFIG_ERROR_EXIT
+    printer.line(f"[run_stack] {'resuming' if getattr(args, 'resume', False) else 'fresh'} run {args.run_dir} "
+                 f"(map checkpoints in {checkpoint_dir(args.run_dir)})")
     specs = build_specs(args)
     sup = Supervisor(specs, printer, args.log_dir, args.max_restarts)
 

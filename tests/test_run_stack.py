@@ -37,7 +37,8 @@ def test_stack_predicts_and_stops_cleanly(tmp_path, ros_node, tiny_models):
     log = open(tmp_path / "stack.log", "w+")
     proc = subprocess.Popen([sys.executable, str(ROOT / "run_stack.py"), "--duration", "240",
                              "--model-dir", str(tiny_models), "--params", str(params),
-                             "--comm-range", "60", "--real-time", "0", "--status-period", "5"],
+                             "--comm-range", "60", "--real-time", "0", "--status-period", "5",
+                             "--log-dir", str(tmp_path / "logs")],
                             stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, start_new_session=True)
     got = {}
     node = ros_node.node
@@ -69,6 +70,9 @@ def test_stack_predicts_and_stops_cleanly(tmp_path, ros_node, tiny_models):
     assert stop_s < 6.0, f"stack took {stop_s:.1f} s to stop"
     assert not [p for p in pids if _alive(p)], "processes left behind"
     assert "Traceback" not in text, text[-3000:]
+    # Each mapping node checkpointed into the run's directory (at the latest when it stopped).
+    assert sorted(p.name for p in (tmp_path / "logs").glob("run-*/checkpoints/*.npz")) == [
+        "robot1.mapping.npz", "robot2.mapping.npz"]
 
 
 def test_missing_models_fail_clearly(tmp_path):

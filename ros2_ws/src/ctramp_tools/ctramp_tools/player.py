@@ -57,6 +57,19 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
+def readable_splits(bag: Path) -> list[Path]:
+    """The bag and its splits (``<bag>_1``, ...) in order; a split without metadata.yaml (the one a
+    killed recorder was writing) is skipped with a note."""
+    from ctramp_tools.bag_sequence import bag_sequence_paths
+
+    paths = bag_sequence_paths(bag) or [bag]
+    closed = [p for p in paths if (p / "metadata.yaml").is_file()]
+    for p in paths:
+        if p not in closed:
+            print(f"ctramp-play: skipping {p}: no metadata.yaml (recording was killed; see README)", file=sys.stderr)
+    return closed or paths
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     from rosbags.highlevel import AnyReader
@@ -70,10 +83,10 @@ def main(argv: list[str] | None = None) -> int:
     node = rclpy.create_node("ctramp_player")
     sent = 0
     try:
-        with AnyReader([args.bag]) as reader:
+        with AnyReader(readable_splits(args.bag)) as reader:
             conns = [c for c in reader.connections if args.topics is None or c.topic in args.topics]
             pubs = {c.topic: node.create_publisher(msg_class(c.msgtype), c.topic, qos_for(c.topic))
-                    for c in conns}
+                    for c in {c.topic: c for c in conns}.values()}  # splits re-declare every topic
             clock_pub = node.create_publisher(Clock, "/clock", 10) if args.clock else None
             t_end = time.monotonic() + args.start_delay
             while time.monotonic() < t_end and not stop.stop:

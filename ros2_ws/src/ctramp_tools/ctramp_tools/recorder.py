@@ -9,7 +9,9 @@ come from the rosbags typestore (ROS 2 Jazzy + ctramp_msgs + any installed .msg)
 is self-describing. New topics are discovered every --discovery-period seconds; the
 subscription QoS matches the publishers (transient_local when they all offer it, reliable when
 they all are). On SIGINT / SIGTERM the messages already received are written and every bag is
-closed with its metadata.yaml. Splits go to ``<output>_1``, ``<output>_2``, ...
+closed with its metadata.yaml. Splits go to ``<output>_1``, ``<output>_2``, ... (by default every
+60 s): each split is closed (MCAP summary + metadata.yaml) when the next one opens, so a SIGKILL
+leaves every split but the last readable (README "Recording datasets" on recovering the last).
 """
 from __future__ import annotations
 
@@ -100,7 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-x", "--exclude", help="do not record topics matching this regular expression")
     p.add_argument("-o", "--output", help="bag directory (default rosbag2_<date>-<time>)")
     p.add_argument("--max-bag-size", type=int, default=0, help="split after this many bytes (0 = never)")
-    p.add_argument("--max-bag-duration", type=float, default=0.0, help="split after this many seconds (0 = never)")
+    p.add_argument("--max-bag-duration", type=float, default=60.0,
+                   help="split after this many seconds (default 60; 0 = never). A recorder killed with "
+                        "SIGKILL loses at most the split being written; every closed one is complete")
     p.add_argument("--discovery-period", type=float, default=1.0, help="seconds between topic discovery passes")
     p.add_argument("--status-period", type=float, default=0.0, help="log the message count every N s (0 = off)")
     p.add_argument("--compress", action="store_true", help="zstd-compress MCAP chunks")

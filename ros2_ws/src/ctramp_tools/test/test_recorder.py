@@ -104,3 +104,38 @@ def test_recorder_finalises_bag_on_signal(stop_signal, tmp_path: Path, ros_node,
     with AnyReader([out]) as reader:
         conn = next(c for c in reader.connections if c.topic == "/rec_test/map")
         assert conn.ext.offered_qos_profiles[0].durability.name == "TRANSIENT_LOCAL"
+
+
+@pytest.mark.ros
+def test_sigkill_leaves_every_split_but_the_last_readable(tmp_path: Path, ros_node, spawn) -> None:
+    """kill -9 mid-recording: each closed split is a complete bag (metadata.yaml + MCAP summary)."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    chatter = ros_node.node.create_publisher(String, "/rec_kill/chatter",
+                                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    out = tmp_path / "bag"
+    proc = spawn([sys.executable, "-m", "ctramp_tools.recorder", "/rec_kill/chatter", "-o", str(out),
+                  "--max-bag-duration", "0.5", "--discovery-period", "0.2"], name="recorder_kill")
+    assert ros_node.wait_for_subscriber("/rec_kill/chatter", 30.0), Path(proc.log_path).read_text()
+    sent = {"k": 0}
+
+    def publish_until_three_splits_closed() -> bool:
+        chatter.publish(String(data=f"m {sent['k']}"))
+        sent["k"] += 1
+        return len(bag_sequence_paths(out)) >= 4      # bag, bag_1, bag_2 closed; bag_3 open
+
+    assert ros_node.spin_until(publish_until_three_splits_closed, 60.0), Path(proc.log_path).read_text()
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10)
+    paths = bag_sequence_paths(out)
+    assert not (paths[-1] / "metadata.yaml").exists()  # the split being written when killed
+    texts = [m.data for _, _, m in read_all(paths[:-1])]
+    assert len(texts) > 3 and texts == [f"m {k}" for k in range(len(texts))]   # in order, nothing lost
+    from ctramp_tools.player import readable_splits
+    assert readable_splits(out) == paths[:-1]            # ctramp-play replays the closed splits
+
+
+def test_default_split_is_bounded_in_time() -> None:
+    from ctramp_tools.recorder import build_parser
+    assert build_parser().parse_args(["-a"]).max_bag_duration == 60.0
