@@ -9,6 +9,13 @@ stale work); publishes `predicted_map` (nav_msgs/OccupancyGrid heightmap, 0..100
 navigator's working map). With several peers it predicts with each trajectory and fuses per
 ctramp_inference.fusion (observed cells win, then the most confident peer).
 
+Map geometry is read from every elevation_map (origin, resolution, width, height) and peer
+points are moved into that grid; prediction runs in windows of the model's trained extent
+(ctramp_inference.windowing), so maps of any origin, size and resolution work. A map whose
+resolution, size or data length disagree, or a peer trajectory in another frame than the
+map's, is rejected with a counted, rate-limited warning (an empty frame_id is taken as the
+map's frame).
+
 Exit code 2 at start-up when the weights are missing, corrupt or do not match their config.
 """
 from __future__ import annotations
@@ -20,6 +27,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from ctramp_inference.fusion import fuse_predictions, working_obstacles
+from ctramp_inference.windowing import GridGeometry, grid_problem, predict_windowed
 from ctramp_relay.trajectory_receiver import PeerTrajectoryReceiver
 from ctramp_mapping.layers import ObstacleConfig, height_occupancy, obstacle_grid
 from ctramp_common.conversions import heightmap_from_msg, heightmap_to_msg, occupancy_grid_msg
@@ -79,6 +87,10 @@ class InferenceNode(Node):
         self.cache: dict[str, tuple[tuple, object]] = {}
         self.predictions_made = 0
         self.peer_grown_at: dict[str, float] = {}
+        self.geom: GridGeometry | None = None
+        self.peer_frames: dict[str, str] = {}
+        self.rejected: dict[str, int] = {}   # reason kind -> count, shown in the warnings
+        self.warned_at: dict[str, float] = {}
 
         self.pub_map = self.create_publisher(OccupancyGrid, "predicted_map", MAP_QOS)
         self.pub_height = self.create_publisher(HeightMap, "predicted_heightmap", MAP_QOS)
@@ -90,22 +102,54 @@ class InferenceNode(Node):
                                f"from {p('model_dir').value}")
 
     # ---- inputs ---------------------------------------------------------------
+    def _reject(self, kind: str, text: str) -> None:
+        """Count and warn, at most once per 5 s per kind (rclpy throttles per call site)."""
+        self.rejected[kind] = self.rejected.get(kind, 0) + 1
+        now = time.monotonic()
+        if now - self.warned_at.get(kind, -1e9) >= 5.0:
+            self.warned_at[kind] = now
+            self.get_logger().warning(f"{text} ({self.rejected[kind]} {kind} rejected so far)")
+
     def on_map(self, msg: HeightMap) -> None:
+        o = msg.origin
+        problem = grid_problem(float(msg.resolution), int(msg.width), int(msg.height), len(msg.data),
+                               (o.position.x, o.position.y),
+                               (o.orientation.x, o.orientation.y, o.orientation.z, o.orientation.w))
         try:
+            if problem is not None:
+                raise ValueError(problem)
             arrays = heightmap_from_msg(msg)
         except ValueError as exc:
-            self.get_logger().warning(f"dropped malformed elevation_map: {exc}", throttle_duration_sec=5.0)
+            self._reject("maps", f"rejected elevation_map: {exc}")
             return
+        frame_changed = self.map is None or self.map.frame_id != arrays.frame_id
         self.map = arrays
+        self.geom = GridGeometry(arrays.origin_xy_m, arrays.resolution_m, *arrays.elevation.shape)
+        if frame_changed:   # name the peers whose earlier trajectories this map's frame rules out
+            for peer, frame in self.peer_frames.items():
+                self._frame_ok(peer, frame)
         self.map_version += 1
         self.request()
 
+    def _frame_ok(self, peer: str, frame: str) -> bool:
+        if not frame or self.map is None or frame == self.map.frame_id:
+            return True
+        self._reject("peer trajectories", f"rejected trajectory of '{peer}': frame '{frame}' is not the "
+                     f"map's frame '{self.map.frame_id}'")
+        return False
+
     def on_peer(self, msg: PeerTrajectoryUpdate) -> None:
+        frame = msg.segment.header.frame_id or msg.header.frame_id
+        if not self._frame_ok(msg.source_robot_id, frame):
+            return
+        if self.peer_frames.get(msg.source_robot_id, frame) != frame:
+            self.receiver.reset(msg.source_robot_id)   # never mix points of two frames
         result = self.receiver.add_msg(msg)
         if not result.accepted:
             self.get_logger().warning(f"rejected peer trajectory update from '{msg.source_robot_id}': "
                                       f"{result.reason}", throttle_duration_sec=5.0)
             return
+        self.peer_frames[msg.source_robot_id] = frame
         if result.new_points:
             self.peer_grown_at[msg.source_robot_id] = time.monotonic()
             self.request()
@@ -124,7 +168,8 @@ class InferenceNode(Node):
 
     def usable_peers(self) -> list[str]:
         return [peer for peer in self.receiver.peers()
-                if self.receiver.known_count(peer) >= self.min_peer_points]
+                if self.receiver.known_count(peer) >= self.min_peer_points
+                and self.peer_frames.get(peer, "") in ("", self.map.frame_id)]
 
     def maybe_predict(self) -> None:
         if self.pending_since is None or self.map is None:
@@ -145,7 +190,8 @@ class InferenceNode(Node):
             cached = self.cache.get(peer)
             if cached is None or cached[0] != pkey:
                 xy = self.peer_points(peer)[:, :2]
-                cached = (pkey, self.predictor.predict(observed, xy, region_threshold=self.region_threshold))
+                cached = (pkey, predict_windowed(self.predictor, observed, self.geom, xy,
+                                                 region_threshold=self.region_threshold))
                 self.cache[peer] = cached
             preds.append(cached[1])
         fused = fuse_predictions(observed, preds)
@@ -156,14 +202,14 @@ class InferenceNode(Node):
     def publish(self, fused) -> None:
         m = self.map
         stamp = self.get_clock().now().nanoseconds * 1e-9
-        self.pub_height.publish(heightmap_to_msg(fused.height, m.resolution_m, stamp,
+        self.pub_height.publish(heightmap_to_msg(fused.height, m.resolution_m, stamp, frame_id=m.frame_id,
                                                  confidence=fused.confidence, origin_xy_m=m.origin_xy_m))
         self.pub_map.publish(occupancy_grid_msg(height_occupancy(fused.height), m.resolution_m, stamp,
-                                                origin_xy_m=m.origin_xy_m))
+                                                frame_id=m.frame_id, origin_xy_m=m.origin_xy_m))
         observed_obs = obstacle_grid(m.elevation, m.resolution_m, self.obstacle_cfg)
         self.pub_working.publish(occupancy_grid_msg(
             working_obstacles(observed_obs, fused, self.working_min_conf), m.resolution_m, stamp,
-            origin_xy_m=m.origin_xy_m))
+            frame_id=m.frame_id, origin_xy_m=m.origin_xy_m))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -2,15 +2,19 @@
 
     ctramp-predict --heightmap H.npy --trajectory T.csv --out P.npy [--png P.png]
                    [--model-dir models] [--method vae_cl] [--region-threshold 0.5]
+                   [--origin X Y] [--resolution R]
     ctramp-predict --dataset data/dataset --split test --index 0 --out P.npy   # input from a triplet
 
 Formats:
-- ``H.npy``: (C, C) float heights [m] in the A[j, i] layout (row j = y, column i = x, row 0 at
-  y = 0), NaN = unknown; any C (resampled to the model's size and back).
-- ``T.csv``: header ``x,y`` then one point per line, metres in the map frame (origin at the map
-  corner); may be empty after the header (method ``vae`` ignores it).
-- ``P.npy``: (C, C) float32 predicted heightmap [m]: observed cells kept, predicted cells filled,
-  NaN elsewhere. ``P.confidence.npy`` beside it: (C, C) float32 confidence in [0, 1].
+- ``H.npy``: (H, W) float heights [m] in the A[j, i] layout (row j = y, column i = x, row 0 at
+  the y = origin edge), NaN = unknown. Its geometry: ``--origin X Y`` = map-frame corner of
+  cell (0, 0) (default 0 0), ``--resolution R`` [m/cell] (default: the model's extent, 30 m,
+  divided by W, i.e. a 30 m map). Any size: prediction runs in windows of the model's extent
+  along the peer's path (ctramp_inference.windowing).
+- ``T.csv``: header ``x,y`` then one point per line, metres in the same frame as ``--origin``;
+  may be empty after the header (method ``vae`` ignores it).
+- ``P.npy``: (H, W) float32 predicted heightmap [m]: observed cells kept, predicted cells filled,
+  NaN elsewhere. ``P.confidence.npy`` beside it: (H, W) float32 confidence in [0, 1].
 - ``P.png`` (optional): input, prediction and confidence side by side.
 ``--model-dir`` holds <method>/ensemble.json + weights (ctramp_inference.models.bundle).
 """
@@ -25,7 +29,8 @@ import numpy as np
 
 from ctramp_inference.models.ensemble import METHODS
 from ctramp_inference.models.serialization import ModelLoadError
-from ctramp_inference.predictor import MapPredictor, Prediction
+from ctramp_inference.predictor import MapPredictor
+from ctramp_inference.windowing import GridGeometry, WindowedPrediction, predict_windowed
 
 
 def read_trajectory_csv(path: str | Path) -> np.ndarray:
@@ -68,12 +73,14 @@ def read_dataset_sample(dataset: str | Path, split: str, index: int) -> tuple[np
     raise ValueError(f"{dataset}: --index {index} out of range, split {split!r} has {seen} triplets")
 
 
-def save_png(path: str | Path, height: np.ndarray, pred: Prediction, traj: np.ndarray, size_m: float) -> None:
+def save_png(path: str | Path, height: np.ndarray, pred: WindowedPrediction, traj: np.ndarray,
+             geom: GridGeometry) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, 3, figsize=(12, 4))
-    extent = (0, size_m, 0, size_m)
+    (x0, y0), res = geom.origin_xy_m, geom.resolution_m
+    extent = (x0, x0 + geom.cols * res, y0, y0 + geom.rows * res)
     for ax, img, title, cmap, vmax in ((axes[0], height, "input [m]", "terrain", 1.0),
                                        (axes[1], pred.height, "prediction [m]", "terrain", 1.0),
                                        (axes[2], pred.confidence, "confidence", "viridis", 1.0)):
@@ -100,7 +107,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--model-dir", default="models")
     ap.add_argument("--method", default="vae_cl", choices=METHODS)
     ap.add_argument("--region-threshold", type=float, default=None)
+    ap.add_argument("--origin", type=float, nargs=2, default=(0.0, 0.0), metavar=("X", "Y"),
+                    help="map-frame x, y [m] of the corner of cell (0, 0) (default 0 0)")
+    ap.add_argument("--resolution", type=float, default=None, metavar="R",
+                    help="[m/cell] of the heightmap (default: the model's extent / its width)")
     args = ap.parse_args(argv)
+    if args.resolution is not None and not args.resolution > 0:
+        ap.error(f"--resolution must be > 0 m, got {args.resolution}")
     if (args.dataset is None) == (args.heightmap is None or args.trajectory is None):
         ap.error("give --heightmap and --trajectory, or --dataset")
     try:
@@ -109,8 +122,12 @@ def main(argv: list[str] | None = None) -> int:
         else:
             height = np.load(args.heightmap, allow_pickle=False).astype(np.float32)
             traj = read_trajectory_csv(args.trajectory)
+        if height.ndim != 2:
+            raise ValueError(f"heightmap must be 2-D (H, W), got shape {height.shape}")
         predictor = MapPredictor.load(args.model_dir, args.method)
-        pred = predictor.predict(height, traj, region_threshold=args.region_threshold)
+        res = args.resolution or predictor.cfg.size_m / height.shape[1]
+        geom = GridGeometry(tuple(args.origin), res, *height.shape)
+        pred = predict_windowed(predictor, height, geom, traj, region_threshold=args.region_threshold)
     except (OSError, ValueError, ModelLoadError) as exc:
         print(f"ctramp-predict: error: {exc}", file=sys.stderr)
         return 2
@@ -119,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     np.save(out, pred.height)
     np.save(out.with_suffix(".confidence.npy"), pred.confidence)
     if args.png:
-        save_png(args.png, height, pred, traj, predictor.cfg.size_m)
+        save_png(args.png, height, pred, traj, geom)
     print(f"ctramp-predict: {int(pred.predicted_mask.sum())} cells predicted ({args.method}); wrote {out}")
     return 0
 

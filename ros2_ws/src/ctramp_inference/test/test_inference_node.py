@@ -90,3 +90,59 @@ def test_corrupt_weights_exit_2(spawn, model_dir, tmp_path):
     proc = spawn(_node_cmd(bad), name="inference_corrupt")
     assert proc.wait(timeout=60) == 2
     assert "obstacle.safetensors" in proc.log_path.read_text()
+
+
+def test_any_map_geometry_and_bad_input_rejected_by_name(spawn, ros_node, model_dir):
+    """A 50 m map with origin (-40, 20) at 0.25 m: predictions land along the peer's path. A map
+    whose size disagrees with its data, and a trajectory in another frame, are warned about by
+    name and counted; the node keeps running."""
+    from ctramp_common.conversions import heightmap_from_msg, heightmap_to_msg
+    from ctramp_common.qos import MAP_QOS, PEER_QOS
+    from ctramp_msgs.msg import HeightMap, PeerTrajectoryUpdate
+
+    proc = spawn(_node_cmd(model_dir, region_threshold=0.0, min_period_s=0.0), name="inference_geometry")
+    got: list = []
+    node = ros_node.node
+    node.create_subscription(HeightMap, "/robot1/predicted_heightmap", got.append, MAP_QOS)
+    map_pub = node.create_publisher(HeightMap, "/robot1/elevation_map", MAP_QOS)
+    peer_pub = node.create_publisher(PeerTrajectoryUpdate, "/robot1/peer_trajectories", PEER_QOS)
+    assert ros_node.spin_until(lambda: peer_pub.get_subscription_count() > 0
+                               and map_pub.get_subscription_count() > 0, 60.0), proc.log_path.read_text()
+
+    bad = heightmap_to_msg(np.zeros((10, 10), np.float32), 0.25, 1.0)
+    bad.width = 11                                      # size disagrees with the data length
+    map_pub.publish(bad)
+    assert ros_node.spin_until(lambda: "rejected elevation_map" in proc.log_path.read_text(), 30.0), \
+        proc.log_path.read_text()
+    cells, res, origin = 200, 0.25, (-40.0, 20.0)
+    observed = np.full((cells, cells), np.nan, np.float32)
+    observed[:, :40] = 0.1                              # the observer saw the west 10 m
+    map_pub.publish(heightmap_to_msg(observed, res, 2.0, origin_xy_m=origin))
+
+    def update(frame: str, seq: int) -> PeerTrajectoryUpdate:
+        upd = PeerTrajectoryUpdate()
+        upd.source_robot_id, upd.destination_robot_id = "robot2", "robot1"
+        upd.sequence, upd.total_points, upd.full = seq, 60, True
+        upd.segment.header.frame_id = frame
+        upd.segment.robot_id = "robot2"
+        upd.segment.x = array.array("f", np.linspace(-30.0, 5.0, 60, dtype=np.float32))   # map frame
+        upd.segment.y = array.array("f", np.full(60, 50.0, np.float32))
+        upd.segment.stamps = array.array("d", np.linspace(0, 30, 60))
+        return upd
+
+    peer_pub.publish(update("odom", 0))                 # wrong frame: rejected by name
+    assert ros_node.spin_until(lambda: "frame 'odom'" in proc.log_path.read_text(), 30.0), \
+        proc.log_path.read_text()
+    assert not got
+    peer_pub.publish(update("map", 0))
+    assert ros_node.spin_until(lambda: len(got) > 0, 30.0), proc.log_path.read_text()
+    pred = heightmap_from_msg(got[-1])
+    assert (pred.elevation.shape, pred.resolution_m, pred.origin_xy_m) == ((cells, cells), res, origin)
+    predicted = np.isnan(observed) & ~np.isnan(pred.elevation)
+    assert predicted.sum() > 0
+    rows, _ = np.nonzero(predicted)
+    path_row = (50.0 - origin[1]) / res                 # the peer drove along y = 50 m
+    assert np.mean(np.abs(rows + 0.5 - path_row) * res <= 12.0) >= 0.8
+    log = proc.log_path.read_text()
+    assert "rejected elevation_map" in log and "11x10" in log and "maps rejected so far" in log
+    assert proc.poll() is None

@@ -116,3 +116,24 @@ def test_predict_cli(trained, tmp_path):
     np.testing.assert_array_equal(np.load(tmp_path / "D.npy"), out)
     assert predict_main(["--dataset", str(data), "--index", "999", "--out", str(tmp_path / "E.npy"),
                          "--model-dir", str(model_dir)]) == 2
+
+
+def test_predict_cli_origin_and_resolution(trained, tmp_path):
+    """--origin/--resolution: the same map placed elsewhere with its trajectory predicts the same;
+    the defaults (0 0, 30 m / width) are today's behaviour."""
+    model_dir, (height, traj) = trained
+    res = 30.0 / height.shape[1]
+    np.save(tmp_path / "H.npy", height)
+    np.savetxt(tmp_path / "T.csv", traj, delimiter=",", header="x,y", comments="")
+    np.savetxt(tmp_path / "S.csv", traj + (-250.0, 40.0), delimiter=",", header="x,y", comments="")
+    common = ["--heightmap", str(tmp_path / "H.npy"), "--model-dir", str(model_dir), "--method", "vae_cl"]
+    assert predict_main([*common, "--trajectory", str(tmp_path / "T.csv"), "--out", str(tmp_path / "A.npy")]) == 0
+    assert predict_main([*common, "--trajectory", str(tmp_path / "S.csv"), "--out", str(tmp_path / "B.npy"),
+                         "--origin", "-250", "40", "--resolution", str(res)]) == 0
+    a, b = np.load(tmp_path / "A.npy"), np.load(tmp_path / "B.npy")
+    np.testing.assert_allclose(a, b, atol=1e-4, equal_nan=True)
+    direct = MapPredictor.load(model_dir, "vae_cl").predict(height, traj)
+    np.testing.assert_array_equal(a, direct.height)
+    with pytest.raises(SystemExit):
+        predict_main([*common, "--trajectory", str(tmp_path / "T.csv"), "--out", str(tmp_path / "C.npy"),
+                      "--resolution", "0"])
