@@ -11,7 +11,7 @@ PKGS := $(sort $(filter-out %/ctramp_msgs,$(patsubst %/setup.py,%,$(wildcard ros
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
-.PHONY: setup run test msgs bench clean
+.PHONY: setup run test msgs bench clean chromium
 
 setup: $(VENV)/.pkgs-stamp msgs
 
@@ -32,13 +32,18 @@ $(VENV)/.ray-stamp: requirements-ray.txt $(VENV)/.deps-stamp
 	$(PY) -m pip install -q -r requirements-ray.txt
 	touch $@
 
+# Debian's Chromium for the viewer's browser tests (Playwright drives it; it downloads no browser).
+chromium:
+	@[ -x /usr/bin/chromium ] || { S=$$([ "$$(id -u)" = 0 ] || echo sudo); $$S apt-get update -q && \
+	  DEBIAN_FRONTEND=noninteractive $$S apt-get install -y -q chromium chromium-driver; }
+
 msgs: $(VENV)/.deps-stamp
 	VENV=$(abspath $(VENV)) tools/build_msgs.sh
 
 run: setup
 	$(PY) run_stack.py $(ARGS)
 
-test: setup $(VENV)/.ray-stamp
+test: setup $(VENV)/.ray-stamp chromium
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 clean:
