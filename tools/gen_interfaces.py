@@ -25,6 +25,7 @@ NODES = [
     ("ctramp_navigation.navigator_node", "NavigatorNode", "navigator (per robot, /robotN)"),
     ("ctramp_relay.relay_node", "RelayNode", "relay (global)"),
     ("ctramp_inference.inference_node", "InferenceNode", "inference (per robot, /robotN)"),
+    ("ctramp_viewer.viewer_node", "ViewerNode", "viewer (global)"),
 ]
 
 
