@@ -21,6 +21,8 @@ import os
 import sys
 from pathlib import Path
 
+from ctramp_stack.compose import COMPOSE_MODES, DEFAULT_COMPOSE  # plain Python, no rclpy
+
 REPO_ROOT = Path(__file__).resolve().parent
 VENV_PYTHON = REPO_ROOT / ".venv" / "bin" / "python"
 
@@ -52,6 +54,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--real-time", type=float, default=1.0,
                    help="sim speed target as a real-time factor (0 = as fast as possible)")
     p.add_argument("--max-restarts", type=int, default=2, help="restarts per per-robot node")
+    p.add_argument("--compose", choices=COMPOSE_MODES, default=DEFAULT_COMPOSE,
+                   help="nodes per process: none = one process per node, robot = one process per robot "
+                        f"(mapping, navigator, inference), all = every node in one (default {DEFAULT_COMPOSE})")
     p.add_argument("--log-dir", type=Path, default=None,
                    help="also write each child's log here; runs (with their map checkpoints) live in "
                         "<log-dir>/<run>/ (default logs/)")

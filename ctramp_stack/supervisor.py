@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Optional
 
+from ctramp_stack.compose import DEFAULT_COMPOSE, compose
 from ctramp_stack.runs import checkpoint_dir, prepare_run_dir
 
 CONFIG_ERROR_EXIT = 2
@@ -35,6 +36,12 @@ class ChildSpec:
     argv: list[str]
     restartable: bool
     order: int = 0  # stop order: higher stops later
+    nodes: tuple[str, ...] = ()  # the nodes a composed process holds (ctramp_stack.compose)
+
+    @property
+    def label(self) -> str:
+        """The name, with the nodes it holds when composed: 'robot1 (nodes: mapping.robot1, ...)'."""
+        return f"{self.name} (nodes: {', '.join(self.nodes)})" if self.nodes else self.name
 
 
 @dataclass
@@ -155,7 +162,8 @@ class Supervisor:
     def start_all(self) -> None:
         for child in self.children:
             self.start(child)
-            self.printer.line(f"[run_stack] started {child.spec.name} (pid {child.proc.pid})")
+            self.printer.line(f"[run_stack] started {child.spec.name} (pid {child.proc.pid})"
+                              + (f" holding {', '.join(child.spec.nodes)}" if child.spec.nodes else ""))
 
     def poll(self) -> None:
         """Check every child once; restart or escalate per the policy."""
@@ -166,7 +174,7 @@ class Supervisor:
             child.exit_codes.append(code)
             if child.pump is not None:
                 child.pump.join(timeout=1.0)
-            self.printer.line(f"[run_stack] {child.spec.name} exited with code {code}")
+            self.printer.line(f"[run_stack] {child.spec.label} exited with code {code}")
             child.proc = None
             if code == CONFIG_ERROR_EXIT:
                 self.failure = f"{child.spec.name}: configuration error (exit code 2), see its log above"
@@ -177,7 +185,7 @@ class Supervisor:
             else:
                 child.restarts += 1
                 time.sleep(1.0)
-                self.printer.line(f"[run_stack] restarting {child.spec.name} "
+                self.printer.line(f"[run_stack] restarting {child.spec.label} "
                                   f"({child.restarts}/{self.max_restarts})")
                 self.start(child)
             if self.failure:
@@ -249,7 +257,7 @@ def run(args) -> int:
         return CONFIG_ERROR_EXIT
     printer.line(f"[run_stack] {'resuming' if getattr(args, 'resume', False) else 'fresh'} run {args.run_dir} "
                  f"(map checkpoints in {checkpoint_dir(args.run_dir)})")
-    specs = build_specs(args)
+    specs = compose(build_specs(args), getattr(args, "compose", DEFAULT_COMPOSE))
     sup = Supervisor(specs, printer, args.log_dir, args.max_restarts)
 
     def on_signal(signum, _frame):

@@ -24,7 +24,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-
+            "ctramp-container = ctramp_common.container:main",
         ],
     },
 )

@@ -7,13 +7,18 @@ and the node's optional ``on_shutdown()`` runs while the context is still valid 
 navigator sends its final zero cmd_vel there).
 
 Exit codes: 0 clean stop, 2 configuration error at start-up (bad parameter, missing or
-corrupt model file) — run_stack.py never restarts a node that exits with 2.
+corrupt model file) — run_stack.py never restarts a node that exits with 2; 1 a callback raised.
+
+``run_nodes`` spins several nodes in one process on one executor (ctramp_common.container,
+run_stack.py --compose); ``run_node`` is the one-node case every node's ``main()`` uses.
 """
 from __future__ import annotations
 
 import signal
 import sys
 import threading
+import traceback
+from dataclasses import dataclass
 from typing import Callable
 
 import rclpy
@@ -25,9 +30,30 @@ from rclpy.signals import SignalHandlerOptions
 CONFIG_ERROR_EXIT = 2
 
 
+@dataclass(frozen=True)
+class NodeEntry:
+    """One node of a process: a display name (e.g. ``mapping.robot1``), how to build it, and
+    the exceptions that mean "bad configuration" when the factory raises them."""
+    name: str
+    factory: Callable[[], Node]
+    config_errors: tuple[type[BaseException], ...] = ()
+
+
 def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None,
              config_errors: tuple[type[BaseException], ...] = ()) -> int:
     """Construct the node with ``factory`` and spin it until SIGINT/SIGTERM; return the exit code."""
+    return run_nodes([NodeEntry(name, factory, config_errors)], args)
+
+
+def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_name: str | None = None) -> int:
+    """Several nodes on one executor in this process (a component container); the exit code.
+
+    0: clean stop; 2: a factory raised a configuration error (reported with the node's name;
+    nodes already built are destroyed); 1: a callback raised. Policy for the last case: the
+    exception is reported with the name of the node whose callback raised, then the whole
+    process stops (every node's on_shutdown runs) so that the supervisor restarts it as a whole.
+    """
+    process_name = process_name or (entries[0].name if len(entries) == 1 else "container")
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
 
@@ -36,27 +62,57 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
-    try:
-        node = factory()
-    except (ValueError, ParameterException, FileNotFoundError, *config_errors) as exc:
-        print(f"[{name}] error: {exc}", file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return CONFIG_ERROR_EXIT
+    nodes: list[tuple[str, Node]] = []
+    for entry in entries:
+        try:
+            nodes.append((entry.name, entry.factory()))
+        except (ValueError, ParameterException, FileNotFoundError, *entry.config_errors) as exc:
+            print(f"[{entry.name}] error: {exc}", file=sys.stderr, flush=True)
+            for _, node in nodes:
+                node.destroy_node()
+            rclpy.try_shutdown()
+            return CONFIG_ERROR_EXIT
     executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    for _, node in nodes:
+        executor.add_node(node)
+    code = 0
     try:
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception as exc:  # noqa: BLE001 - reported by node name, then the process stops
+        culprit = raising_node(exc, nodes)
+        where = f"node {culprit}" if culprit else "a callback (node not identified)"
+        if len(nodes) > 1:
+            where += f" in {process_name} (stopping its nodes: {', '.join(n for n, _ in nodes)})"
+        print(f"[{process_name}] error: {where} raised {type(exc).__name__}: {exc}\n"
+              + "".join(traceback.format_exception(exc)), file=sys.stderr, flush=True)
+        code = 1
     finally:
-        hook = getattr(node, "on_shutdown", None)
-        if hook is not None:
-            try:
-                hook()
-            except Exception as exc:  # noqa: BLE001 - shutdown must go on
-                print(f"[{name}] on_shutdown failed: {exc}", file=sys.stderr, flush=True)
+        for name, node in nodes:
+            hook = getattr(node, "on_shutdown", None)
+            if hook is not None:
+                try:
+                    hook()
+                except Exception as exc:  # noqa: BLE001 - shutdown must go on
+                    print(f"[{name}] on_shutdown failed: {exc}", file=sys.stderr, flush=True)
         executor.shutdown(timeout_sec=1.0)
-        node.destroy_node()
+        for _, node in nodes:
+            node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code
+
+
+def raising_node(exc: BaseException, nodes: list[tuple[str, Node]]) -> str | None:
+    """Name of the node whose method raised exc: the innermost traceback frame whose ``self``
+    is one of the nodes (rclpy does not say which node a callback belonged to)."""
+    by_id = {id(node): name for name, node in nodes}
+    found = None
+    tb = exc.__traceback__
+    while tb is not None:
+        owner = tb.tb_frame.f_locals.get("self")
+        if owner is not None and id(owner) in by_id:
+            found = by_id[id(owner)]
+        tb = tb.tb_next
+    return found

@@ -1,0 +1,82 @@
+"""Which nodes share a process: run_stack.py --compose none | robot | all.
+
+build_specs() describes one process per node (``python -m <node module> --ros-args ...``);
+compose() regroups those into ctramp_common.container processes, each node keeping exactly
+its ROS arguments (namespace, parameters, --params-file), so topics, QoS and parameters are
+the same in every mode.
+
+- none:  one process per node (the layout before composition);
+- robot: per robot one process ``robotN`` holding its mapping, navigator and inference nodes;
+  the sim and the relay stay processes of their own;
+- all:   one process ``stack`` holding every node (the recorder, a tool, stays apart).
+
+A composed process is restartable only if every node in it is; when it exits, the supervisor
+says which nodes it held.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+
+COMPOSE_MODES = ("none", "robot", "all")
+DEFAULT_COMPOSE = "robot"
+
+# node module -> (Node class, exceptions that mean a configuration error), as in each main()
+NODE_CLASSES: dict[str, tuple[str, tuple[str, ...]]] = {
+    "ctramp_sim.sim_node": ("SimNode", ("ctramp_sim.sim_config:ParameterError",)),
+    "ctramp_mapping.mapping_node": ("MappingNode", ()),
+    "ctramp_navigation.navigator_node": ("NavigatorNode", ()),
+    "ctramp_inference.inference_node": ("InferenceNode", ("ctramp_inference.predictor:ModelLoadError",)),
+    "ctramp_relay.relay_node": ("RelayNode", ()),
+}
+
+
+def _node_item(spec) -> dict | None:
+    """The container --spec item for a ChildSpec that runs one known node module, else None."""
+    argv = spec.argv
+    if len(argv) < 3 or argv[1] != "-m" or argv[2] not in NODE_CLASSES:
+        return None
+    cls, errors = NODE_CLASSES[argv[2]]
+    return {"name": spec.name, "factory": f"{argv[2]}:{cls}", "config_errors": list(errors), "args": argv[3:]}
+
+
+def _group_key(name: str, mode: str) -> str | None:
+    if mode == "all":
+        return "stack"
+    if mode == "robot" and "." in name:
+        return name.rsplit(".", 1)[1]     # mapping.robot1 -> robot1
+    return None
+
+
+def compose(specs: list, mode: str) -> list:
+    """specs regrouped per mode (see the module docstring); order kept by first member."""
+    if mode not in COMPOSE_MODES:
+        raise ValueError(f"compose mode must be one of {', '.join(COMPOSE_MODES)}, got {mode!r}")
+    out: list = []
+    groups: dict[str, list] = {}
+    for spec in specs:
+        key = _group_key(spec.name, mode) if _node_item(spec) is not None else None
+        if key is None:
+            out.append(spec)
+            continue
+        if key not in groups:
+            groups[key] = []
+            out.append(key)
+        groups[key].append(spec)
+    result = []
+    for entry in out:
+        if isinstance(entry, str):
+            members = groups[entry]
+            if len(members) == 1:
+                result.append(members[0])
+                continue
+            items = [_node_item(m) for m in members]
+            argv = [sys.executable, "-m", "ctramp_common.container", "--name", entry, "--spec", json.dumps(items)]
+            result.append(dataclasses.replace(members[0], name=entry, argv=argv,
+                                              restartable=all(m.restartable for m in members),
+                                              order=max(m.order for m in members),
+                                              nodes=tuple(m.name for m in members)))
+        else:
+            result.append(entry)
+    return result

@@ -1,0 +1,76 @@
+"""ctramp-container: several nodes in one process on one executor, like a ROS 2 component container.
+
+    python -m ctramp_common.container --name robot1 --spec '[
+        {"name": "mapping.robot1", "factory": "ctramp_mapping.mapping_node:MappingNode",
+         "args": ["--ros-args", "-r", "__ns:=/robot1", "-p", "robot_id:=robot1"]},
+        {"name": "inference.robot1", "factory": "ctramp_inference.inference_node:InferenceNode",
+         "config_errors": ["ctramp_inference.predictor:ModelLoadError"],
+         "args": ["--ros-args", "-r", "__ns:=/robot1", "-p", "robot_id:=robot1"]}]'
+
+Each node gets exactly the ROS arguments it would get as its own process, as the node's own
+``cli_args`` (rclpy ``Node(cli_args=...)``): namespace remap, ``-p`` parameters and
+``--params-file`` keep their precedence, so topics, QoS and parameters do not change. Node
+classes are used as they are (they take ``**kwargs`` for Node).
+
+--spec is a JSON list (or ``@file.json``) of {"name", "factory": "module:Class",
+"config_errors": ["module:Exception", ...] (optional), "args": [...]}. Exit codes and the
+failure policy are those of ctramp_common.node_runtime.run_nodes: a callback that raises is
+reported with its node's name and the whole process stops (exit 1) for the supervisor to restart.
+"""
+from __future__ import annotations
+
+import argparse
+import functools
+import importlib
+import json
+import sys
+from pathlib import Path
+
+from ctramp_common.node_runtime import CONFIG_ERROR_EXIT, NodeEntry, run_nodes
+
+
+def load_object(path: str) -> object:
+    """``package.module:Name`` -> the object."""
+    module, sep, attr = path.partition(":")
+    if not sep or not module or not attr:
+        raise ValueError(f"expected 'module:Name', got {path!r}")
+    return getattr(importlib.import_module(module), attr)
+
+
+def entries_from_spec(spec: list[dict]) -> list[NodeEntry]:
+    """NodeEntry list from the parsed --spec; ValueError naming what is wrong."""
+    if not isinstance(spec, list) or not spec:
+        raise ValueError("--spec must be a non-empty JSON list of nodes")
+    entries = []
+    for k, item in enumerate(spec):
+        if not isinstance(item, dict) or not {"name", "factory"} <= item.keys():
+            raise ValueError(f"--spec item {k} needs 'name' and 'factory', got {item!r}")
+        unknown = item.keys() - {"name", "factory", "config_errors", "args"}
+        if unknown:
+            raise ValueError(f"--spec item {item['name']!r}: unknown keys {sorted(unknown)}")
+        try:
+            cls = load_object(item["factory"])
+            errors = tuple(load_object(e) for e in item.get("config_errors", []))
+        except (ImportError, AttributeError, ValueError) as exc:
+            raise ValueError(f"--spec item {item['name']!r}: {exc}") from exc
+        args = [str(a) for a in item.get("args", [])]
+        entries.append(NodeEntry(item["name"], functools.partial(cls, cli_args=args), errors))
+    return entries
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="ctramp-container", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--spec", required=True, help="JSON list of nodes, or @FILE holding it")
+    ap.add_argument("--name", default="container", help="process name used in messages")
+    args = ap.parse_args(argv)
+    try:
+        text = Path(args.spec[1:]).read_text() if args.spec.startswith("@") else args.spec
+        entries = entries_from_spec(json.loads(text))
+    except (OSError, ValueError) as exc:  # json.JSONDecodeError is a ValueError
+        print(f"[{args.name}] error: {exc}", file=sys.stderr, flush=True)
+        return CONFIG_ERROR_EXIT
+    return run_nodes(entries, args=None, process_name=args.name)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
