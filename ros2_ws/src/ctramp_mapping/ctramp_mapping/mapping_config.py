@@ -32,6 +32,7 @@ class MappingNodeConfig:
     step_height_m: float = 0.45               # 0 = no step (wall) test
     step_window_m: float = 0.6
     height_max_m: float = 1.0
+    max_stamp_ahead_s: float = 5.0           # odometry stamped further ahead of the node's clock is dropped
     checkpoint_dir: str = ""                  # "" = no checkpoints; run_stack.py: <log-dir>/<run>/checkpoints
     checkpoint_period_s: float = 5.0          # 0 = only at shutdown
 
@@ -53,6 +54,7 @@ class MappingNodeConfig:
             ("step_height_m", self.step_height_m >= 0.0),
             ("step_window_m", self.step_window_m > 0.0),
             ("height_max_m", self.height_max_m > 0.0),
+            ("max_stamp_ahead_s", self.max_stamp_ahead_s >= 0.0),
             ("checkpoint_period_s", 0.0 <= self.checkpoint_period_s < float("inf")),
         ]
         for name, ok in checks:
@@ -88,6 +90,7 @@ DESCRIPTIONS: dict[str, str] = {
     "step_height_m": "[m] obstacle also = higher than this above the min over step_window_m (walls); 0 = off",
     "step_window_m": "[m] square window of the step (wall) test",
     "height_max_m": "[m] full scale of the OccupancyGrid heightmap encoding",
+    "max_stamp_ahead_s": "[s] odometry stamped further ahead of this node's clock is dropped; 0 = no check",
     "checkpoint_dir": "directory of <robot_id>.mapping.npz (map + trajectory, restored at start); empty = off",
     "checkpoint_period_s": "[s] checkpoint period (also written at shutdown); 0 = only at shutdown",
     "size_m": "[m] edge length of the square map (origin at the map-frame corner)",

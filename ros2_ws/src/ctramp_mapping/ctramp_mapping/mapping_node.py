@@ -33,7 +33,7 @@ from ctramp_mapping.checkpoint import CheckpointError, Checkpointer
 from ctramp_mapping.elevation_map import ElevationMap
 from ctramp_mapping.layers import height_occupancy, obstacle_grid
 from ctramp_mapping.mapping_config import DESCRIPTIONS, configs_from_parameters, parameter_defaults
-from ctramp_mapping.odometry_buffer import OdometryBuffer
+from ctramp_mapping.odometry_buffer import OdometryBuffer, implausible_pose
 from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
 from ctramp_common.transforms import quat_to_rotation
 from ctramp_common.node_runtime import run_node
@@ -94,7 +94,10 @@ class MappingNode(Node):
             self._drop("odom frame", f"odometry in frame '{msg.header.frame_id}', expected '{self.cfg.map_frame}'")
             return
         stamp, pos, quat = rc.odometry_pose(msg)
-        reason = self.odom.add(stamp, pos, quat)
+        map_cfg = self.emap.config
+        reason = implausible_pose(stamp, self.get_clock().now().nanoseconds * 1e-9, self.cfg.max_stamp_ahead_s, pos,
+                                  (map_cfg.origin_x_m, map_cfg.origin_y_m), map_cfg.size_m) \
+            or self.odom.add(stamp, pos, quat)
         if reason:
             self._drop("odom", reason)
             return

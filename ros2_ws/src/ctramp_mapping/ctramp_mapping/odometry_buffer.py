@@ -23,6 +23,24 @@ class OdometryBufferConfig:
             raise ValueError(f"OdometryBufferConfig.tolerance_s must be >= 0, got {self.tolerance_s!r}")
 
 
+def implausible_pose(stamp_s: float, now_s: float, max_ahead_s: float, position: np.ndarray,
+                     map_min_xy: tuple[float, float], map_size_m: float) -> str:
+    """Why an odometry pose must not enter the buffer, or ''.
+
+    One pose stamped far in the future would make every later (true) pose "out of order", and one
+    absurd position would stay in the trajectory for good, so both are refused up front: stamps
+    more than max_ahead_s ahead of now_s (skipped while the clock reads 0 or max_ahead_s is 0) and
+    positions more than one map edge outside the map."""
+    if max_ahead_s > 0 and now_s > 0 and np.isfinite(stamp_s) and stamp_s - now_s > max_ahead_s:
+        return f"stamp {stamp_s:.3f} s is {stamp_s - now_s:.1f} s ahead of the clock ({now_s:.3f} s)"
+    x, y = float(position[0]), float(position[1])
+    lo_x, lo_y = map_min_xy[0] - map_size_m, map_min_xy[1] - map_size_m
+    hi_x, hi_y = map_min_xy[0] + 2 * map_size_m, map_min_xy[1] + 2 * map_size_m
+    if np.isfinite([x, y]).all() and not (lo_x <= x <= hi_x and lo_y <= y <= hi_y):
+        return f"position ({x:.4g}, {y:.4g}) m is more than a map edge ({map_size_m:g} m) outside the map"
+    return ""
+
+
 @dataclass(frozen=True)
 class PoseLookup:
     """Result of a lookup: position (3,) and quaternion (x, y, z, w) or a reason it failed."""

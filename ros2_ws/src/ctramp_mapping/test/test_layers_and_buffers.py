@@ -108,3 +108,15 @@ def test_trajectory_recorder_downsamples_by_distance() -> None:
     assert rec.rejected == 2 and len(rec) == 9
     with pytest.raises(ValueError, match="min_distance_m"):
         TrajectoryRecorder(min_distance_m=-1.0)
+
+
+def test_implausible_odometry_is_refused_before_it_can_poison_the_buffer() -> None:
+    from ctramp_mapping.odometry_buffer import implausible_pose
+
+    ok = np.array([5.0, 5.0, 0.1])
+    assert implausible_pose(10.0, 9.0, 5.0, ok, (0.0, 0.0), 30.0) == ""
+    assert "ahead of the clock" in implausible_pose(3.0e9, 9.0, 5.0, ok, (0.0, 0.0), 30.0)
+    assert implausible_pose(3.0e9, 0.0, 5.0, ok, (0.0, 0.0), 30.0) == ""        # no clock yet
+    assert implausible_pose(3.0e9, 9.0, 0.0, ok, (0.0, 0.0), 30.0) == ""        # check off
+    assert "outside the map" in implausible_pose(10.0, 9.0, 5.0, np.array([1e30, 5.0, 0.0]), (0.0, 0.0), 30.0)
+    assert implausible_pose(10.0, 9.0, 5.0, np.array([-29.0, 59.0, 0.0]), (0.0, 0.0), 30.0) == ""

@@ -35,6 +35,8 @@ from ctramp_msgs.msg import HeightMap
 from ctramp_navigation.navigator import Navigator, NavState
 from ctramp_navigation.navigator_params import PARAMETERS, given_waypoints, navigator_config, sample_waypoints
 
+MAX_MAP_AHEAD_S = 5.0  # [s] maps stamped further ahead of this node's clock are ignored
+
 class NavigatorNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("navigator", **kwargs)
@@ -90,10 +92,24 @@ class NavigatorNode(Node):
         self.pose = (p.x, p.y, quat_to_yaw((q.x, q.y, q.z, q.w)))
         self.pose_t = self._now_s()
 
+    def _map_problem(self, msg: OccupancyGrid) -> str:
+        """Why a map must not be used, or ''. A map stamped far ahead would win over every later one."""
+        info, o = msg.info, msg.info.origin.position
+        if not (math.isfinite(info.resolution) and info.resolution > 0.0 and math.isfinite(o.x) and math.isfinite(o.y)):
+            return f"resolution {info.resolution}, origin ({o.x}, {o.y}): not finite and positive"
+        if info.width * info.height != len(msg.data) or not msg.data:
+            return f"{info.width}x{info.height} cells but {len(msg.data)} values"
+        if msg.header.frame_id != self.p["frame_id"]:
+            return f"frame '{msg.header.frame_id}', expected '{self.p['frame_id']}'"
+        now = self._now_s()
+        if now > 0 and stamp_to_s(msg.header.stamp) - now > MAX_MAP_AHEAD_S:
+            return f"stamp {stamp_to_s(msg.header.stamp):.3f} s is ahead of the clock ({now:.3f} s)"
+        return ""
+
     def _on_map(self, which: str, msg: OccupancyGrid) -> None:
-        if msg.info.resolution <= 0.0 or msg.info.width * msg.info.height != len(msg.data):
-            self._warn(f"{which} map ignored: resolution {msg.info.resolution}, "
-                       f"{msg.info.width}x{msg.info.height} cells but {len(msg.data)} values")
+        problem = self._map_problem(msg)
+        if problem:
+            self._warn(f"{which} map ignored: {problem}")
             return
         self.maps[which] = (stamp_to_s(msg.header.stamp), msg)
         # the working map (robot map + predictions) wins when it is at least as new
