@@ -214,7 +214,7 @@ class BagWriter:
     def write_odometry(self, topic: str, robot_id: str, stamp_s: float, position_xyz, quat_xyzw,
                        linear_xyz=(0.0, 0.0, 0.0), angular_xyz=(0.0, 0.0, 0.0)) -> None:
         self.write(topic, ODOMETRY, self.make.odometry(robot_id, stamp_s, position_xyz, quat_xyzw,
-                                                       linear_xyz, angular_xyz), stamp_s, SENSOR_QOS)
+                                                       linear_xyz, angular_xyz), stamp_s, RELIABLE_QOS)
 
     def write_points(self, topic: str, points_xyz: np.ndarray, stamp_s: float, frame_id: str) -> None:
         self.write(topic, POINTCLOUD2, self.make.pointcloud(points_xyz, stamp_s, frame_id), stamp_s, SENSOR_QOS)

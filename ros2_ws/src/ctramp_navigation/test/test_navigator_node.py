@@ -11,7 +11,7 @@ from nav_msgs.msg import OccupancyGrid, Odometry, Path  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
 from ctramp_common.conversions import heightmap_to_msg, occupancy_grid_msg  # noqa: E402
-from ctramp_common.qos import MAP_QOS, SENSOR_QOS
+from ctramp_common.qos import MAP_QOS, ODOM_QOS
 from ctramp_navigation.navigator_node import STATUS_QOS  # noqa: E402
 
 NS = "/robot1"
@@ -40,7 +40,7 @@ def test_node_plans_and_drives_towards_waypoint(ros_node, spawn):
                   "-p", "waypoints:=[8.0, 5.0, 2.0, 8.0]"], name="navigator")
     n = ros_node.node
     got = collect(ros_node)
-    odom_pub = n.create_publisher(Odometry, f"{NS}/odom", SENSOR_QOS)
+    odom_pub = n.create_publisher(Odometry, f"{NS}/odom", ODOM_QOS)   # reliable, as the sim publishes
     map_pub = n.create_publisher(OccupancyGrid, f"{NS}/obstacles", MAP_QOS)
     assert ros_node.wait_for_subscriber(f"{NS}/obstacles", 30.0), proc.log_path.read_text()
     grid = np.zeros((100, 100), np.int8)

@@ -4,7 +4,7 @@
 
 Publishes
   /clock                    rosgraph_msgs/Clock      sim time, every tick (1 / odom_rate_hz of sim time)
-  /robotN/odom              nav_msgs/Odometry        frame map, child robotN/base_link, every tick
+  /robotN/odom              nav_msgs/Odometry        frame map, child robotN/base_link, every tick, reliable (ODOM_QOS)
   /robotN/points            sensor_msgs/PointCloud2  x, y, z float32 in frame robotN/lidar, sensor QoS
   /robotN/lidar_pose        geometry_msgs/PoseStamped  pose of robotN/lidar in map at the scan stamp
                                                      (true pose; there is no /tf), sensor QoS
@@ -33,7 +33,7 @@ from sensor_msgs.msg import PointCloud2
 
 from ctramp_common import conversions as conv
 from ctramp_common.node_runtime import run_node
-from ctramp_common.qos import CLOCK_QOS, MAP_QOS, SENSOR_QOS
+from ctramp_common.qos import CLOCK_QOS, MAP_QOS, ODOM_QOS, SENSOR_QOS
 from ctramp_common.transforms import rotation_to_quat
 from ctramp_msgs.msg import HeightMap
 from ctramp_sim.jackal import JackalSpec
@@ -79,7 +79,7 @@ class SimNode(Node):
             name = f"robot{k + 1}"
             self.robots.append(_RobotIo(
                 name,
-                self.create_publisher(Odometry, f"/{name}/odom", SENSOR_QOS),
+                self.create_publisher(Odometry, f"/{name}/odom", ODOM_QOS),
                 self.create_publisher(PointCloud2, f"/{name}/points", SENSOR_QOS),
                 self.create_publisher(PoseStamped, f"/{name}/lidar_pose", SENSOR_QOS),
                 OdometryNoise(odometry_noise_config(p, k))))

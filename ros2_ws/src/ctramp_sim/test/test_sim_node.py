@@ -17,7 +17,7 @@ def test_publishes_all_topics_and_obeys_cmd_vel(ros_node, spawn):
 
     from ctramp_msgs.msg import HeightMap
     from ctramp_common.conversions import heightmap_from_msg, pointcloud2_to_xyz
-    from ctramp_common.qos import MAP_QOS, SENSOR_QOS
+    from ctramp_common.qos import MAP_QOS, ODOM_QOS, SENSOR_QOS
 
     proc = spawn(NODE + ["-p", "num_robots:=2", "-p", "seed:=1", "-p", "real_time_factor:=2.0"], name="sim")
     got: dict[str, list] = {}
@@ -26,9 +26,10 @@ def test_publishes_all_topics_and_obeys_cmd_vel(ros_node, spawn):
         return lambda msg: got.setdefault(topic, []).append(msg)
 
     node = ros_node.node
-    subs = [(Clock, "/clock", 10), (Odometry, "/robot1/odom", SENSOR_QOS), (Odometry, "/robot2/odom", SENSOR_QOS),
+    subs = [(Clock, "/clock", 10), (Odometry, "/robot1/odom", ODOM_QOS), (Odometry, "/robot2/odom", SENSOR_QOS),
             (PointCloud2, "/robot1/points", SENSOR_QOS), (PointCloud2, "/robot2/points", SENSOR_QOS),
             (PoseStamped, "/robot1/lidar_pose", SENSOR_QOS), (HeightMap, "/world/ground_truth", MAP_QOS)]
+    # robot1's odometry as Nav2 subscribes to it (reliable), robot2's as the stack does (best effort)
     for msg_type, topic, qos in subs:
         node.create_subscription(msg_type, topic, keep(topic), qos)
     cmd_pub = node.create_publisher(Twist, "/robot1/cmd_vel", 10)

@@ -22,15 +22,17 @@ import rclpy
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 
-from ctramp_common.qos import MAP_QOS
+from ctramp_common.qos import MAP_QOS, ODOM_QOS
 from ctramp_tools.ros_graph import StopFlag
 
-SENSOR_SUFFIXES = ("/odom", "/points", "/lidar_pose")
+SENSOR_SUFFIXES = ("/points", "/lidar_pose")
 LATCHED_SUFFIXES = ("/elevation_map", "/map", "/obstacles", "/trajectory", "/ground_truth",
                     "/predicted_map", "/predicted_heightmap", "/working_obstacles")
 
 
 def qos_for(topic: str) -> QoSProfile:
+    if topic.endswith("/odom"):
+        return ODOM_QOS   # as the sim publishes it: reliable, which reliable subscribers need
     if topic.endswith(SENSOR_SUFFIXES):
         return qos_profile_sensor_data
     if topic.endswith(LATCHED_SUFFIXES):
