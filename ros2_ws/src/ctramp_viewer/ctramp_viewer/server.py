@@ -2,9 +2,10 @@
 uvicorn in a background thread (no rclpy).
 
 Live updates are pushed, not polled: a ViewerState change wakes the hub's task on the server's
-event loop, which sends each connected page what changed, at most ``update_rate_hz`` times a
-second per robot panel and for the state message, so a map reaches the page as soon as it
-arrives unless the previous one went out less than 1 / update_rate_hz ago.
+event loop, which sends each connected page what changed: at most ``update_rate_hz`` images a
+second per robot panel, and as many state messages (20 % tolerance for jitter). A map reaches the
+page as soon as it arrives, after SETTLE_S (so that a map and the prediction published with it
+make one image), unless the previous image went out less than 0.8 / update_rate_hz ago.
 """
 from __future__ import annotations
 
@@ -33,6 +34,8 @@ if TYPE_CHECKING:
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 SEND_TIMEOUT_S = 2.0
+SETTLE_S = 0.03
+JITTER_FRACTION = 0.2
 
 
 @dataclass(eq=False)  # hashed by identity: the hub keeps a set of them
@@ -40,9 +43,9 @@ class Client:
     ws: WebSocket
     selected: dict[str, str] = field(default_factory=dict)
     sent_versions: dict[tuple[str, str], int] = field(default_factory=dict)
-    last_map_s: dict[str, float] = field(default_factory=dict)
+    map_slot_s: dict[str, float] = field(default_factory=dict)  # earliest next map send per robot
     sent_revision: int = -1
-    last_state_s: float = 0.0
+    state_slot_s: float = 0.0
 
 
 class LiveHub:
@@ -70,6 +73,7 @@ class LiveHub:
         self.loop, self.wake = asyncio.get_running_loop(), asyncio.Event()
         while True:
             await self.wake.wait()
+            await asyncio.sleep(SETTLE_S)  # one image for updates that come together (map + prediction)
             self.wake.clear()
             next_due = None
             for client in list(self.clients):
@@ -87,27 +91,33 @@ class LiveHub:
             self.clients.discard(client)
             return False
 
+    def _next_slot(self, slot: float, now: float) -> float:  # noqa: ARG002
+        """Earliest next send: 1 / update_rate_hz after this one, less JITTER_FRACTION of it, so
+        input that arrives at update_rate_hz with some jitter is never held back (a strict
+        limit at exactly the input rate locks onto a lag of up to one period)."""
+        return now + (1.0 - JITTER_FRACTION) * self.min_interval_s
+
     async def _push(self, client: Client) -> float | None:
         """Send what changed; return when something held back by the rate limit is due."""
         now, due = time.monotonic(), None
         if self.state.revision != client.sent_revision:
-            if now - client.last_state_s >= self.min_interval_s:
-                client.sent_revision, client.last_state_s = self.state.revision, now
+            if now >= client.state_slot_s:
+                client.sent_revision, client.state_slot_s = self.state.revision, self._next_slot(client.state_slot_s, now)
                 if not await self._send(client, self.state.snapshot()):
                     return None
             else:
-                due = client.last_state_s + self.min_interval_s
+                due = client.state_slot_s
         for robot in sorted(self.state.robots):
             layer = client.selected.get(robot, "working")
             version = self.state.layer_version(robot, layer)
             if client.sent_versions.get((robot, layer)) == version:
                 continue
-            last = client.last_map_s.get(robot, 0.0)
-            if now - last < self.min_interval_s:
-                due = min(due or float("inf"), last + self.min_interval_s)
+            slot = client.map_slot_s.get(robot, 0.0)
+            if now < slot:
+                due = min(due or float("inf"), slot)
                 continue
             version, png, stamp = self.state.layer_image(robot, layer)
-            client.sent_versions[(robot, layer)], client.last_map_s[robot] = version, now
+            client.sent_versions[(robot, layer)], client.map_slot_s[robot] = version, self._next_slot(slot, now)
             body = {"type": "map", "robot": robot, "layer": layer, "version": version, "stamp_s": stamp,
                     "image": render.png_data_url(png) if png is not None else None}
             if not await self._send(client, body):
@@ -141,7 +151,7 @@ class LiveHub:
                 if isinstance(cmd, Select):
                     client.selected[cmd.robot] = cmd.layer
                     client.sent_versions.pop((cmd.robot, cmd.layer), None)  # the page needs it again
-                    client.last_map_s.pop(cmd.robot, None)
+                    client.map_slot_s.pop(cmd.robot, None)
                     self.notify()
                 elif isinstance(cmd, Ping):
                     await self._send(client, {"type": "pong", "t": cmd.t})

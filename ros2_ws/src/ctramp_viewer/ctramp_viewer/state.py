@@ -223,8 +223,9 @@ class ViewerState:
             if r is None:
                 return 0, None, None
             version = r.versions[layer]
-            stamp = r.prediction_stamp_s if layer == "predicted" else (
-                None if layer == "obstacles" else r.map_stamp_s)
+            stamps = {"observed": [r.map_stamp_s], "predicted": [r.prediction_stamp_s],
+                      "working": [r.map_stamp_s, r.prediction_stamp_s]}.get(layer, [])
+            stamp = max((t for t in stamps if t is not None), default=None)  # the newest input shown
             cached = self._image_cache.get((robot, layer))
             if cached is not None and cached[0] == version:
                 return cached[0], cached[1], stamp

@@ -33,6 +33,15 @@ def pool_dir(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.fixture(scope="session")
+def engine(pool_dir: Path):
+    """A RetrievalEngine on the shipped models and the small pool (built once per session)."""
+    from ctramp_viewer.pool import load_pool
+    from ctramp_viewer.retrieval_engine import RetrievalEngine
+
+    return RetrievalEngine(SHIPPED_MODELS, load_pool(pool_dir, cells=128), num_threads=1)
+
+
 @pytest.fixture
 def browser_context(tmp_path: Path) -> Iterator:
     if not CHROMIUM.exists():

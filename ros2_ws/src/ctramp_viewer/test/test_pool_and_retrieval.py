@@ -10,8 +10,6 @@ import pytest
 from ctramp_viewer.pool import PoolError, load_pool
 from ctramp_viewer.pool_builder import build_pool, free_region, visible_cells
 
-SHIPPED_MODELS = Path(__file__).resolve().parents[4] / "models"
-
 
 def test_visibility_shadows_cells_behind_an_obstacle() -> None:
     obstacle = np.zeros((64, 64), bool)
@@ -55,13 +53,6 @@ def test_load_pool_errors_say_what_to_do(tmp_path: Path) -> None:
     (tmp_path / "manifest.json").write_text(json.dumps({"splits": {"test": {"pair_shards": []}}}))
     with pytest.raises(PoolError, match="no pair shards"):
         load_pool(tmp_path, cells=128)
-
-
-@pytest.fixture(scope="module")
-def engine(pool_dir: Path):
-    from ctramp_viewer.retrieval_engine import RetrievalEngine
-
-    return RetrievalEngine(SHIPPED_MODELS, load_pool(pool_dir, cells=128), num_threads=1)
 
 
 def test_retrieve_ranks_by_similarity(engine) -> None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -72,12 +71,7 @@ def test_websocket_pushes_maps_and_survives_malformed_messages(live) -> None:
 
 
 @pytest.fixture(scope="module")
-def retrieval_client(pool_dir: Path):
-    from ctramp_viewer.pool import load_pool
-    from ctramp_viewer.retrieval_engine import RetrievalEngine
-
-    models = Path(__file__).resolve().parents[4] / "models"
-    engine = RetrievalEngine(models, load_pool(pool_dir, cells=128), num_threads=1)
+def retrieval_client(engine):
     with TestClient(create_app(engine=engine, default_k=5)) as client:
         yield client
 
@@ -132,3 +126,41 @@ def test_live_viewer_imports_neither_torch_nor_pybullet() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == ""
+
+
+def test_updates_at_the_update_rate_are_never_held_back() -> None:
+    """Regression: a strict 1 / rate limit locked onto a lag of up to one period (~450 ms at 2 Hz)
+    when maps came at exactly the update rate, and a map + prediction pair cost a period."""
+    import asyncio
+    import time
+
+    class FakeSocket:
+        def __init__(self) -> None:
+            self.sent: list[tuple[float, dict]] = []
+
+        async def send_text(self, text: str) -> None:
+            self.sent.append((time.monotonic(), json.loads(text)))
+
+    async def scenario() -> list[float]:
+        state = ViewerState()
+        hub = LiveHub(state, update_rate_hz=4.0)
+        from ctramp_viewer.server import Client
+
+        ws = FakeSocket()
+        hub.clients.add(Client(ws))  # type: ignore[arg-type]
+        task = asyncio.create_task(hub.run())
+        await asyncio.sleep(0.05)
+        e = np.zeros((8, 8), np.float32)
+        lags = []
+        for k in range(12):                        # map + prediction together, at exactly 4 Hz
+            t = time.monotonic()
+            state.set_elevation("robot1", e, 0.5, (0.0, 0.0), float(k))
+            state.set_prediction("robot1", e, None, float(k))
+            await asyncio.sleep(0.25)
+            sent = [s for s, m in ws.sent if m["type"] == "map" and m["stamp_s"] == float(k)]
+            lags.append(sent[0] - t if sent else float("inf"))
+        task.cancel()
+        return lags
+
+    lags = asyncio.run(scenario())
+    assert sorted(lags)[len(lags) // 2] < 0.1, lags  # the old limiter: about 0.25 s, one period
