@@ -15,6 +15,7 @@ from ctramp_inference.models.ensemble import EnsembleConfig, MapCompletionEnsemb
 from ctramp_inference.models.inputs import map_channels
 from ctramp_inference.training.configs import PresetConfig
 from ctramp_inference.training.datasets import PairDataset, TripletDataset
+from ctramp_inference.training.distributed import gather_with_grad, unwrap
 
 VAL_POOL = 1000
 
@@ -46,19 +47,22 @@ def ensemble_inputs(batch: dict, method: str, device: torch.device) -> tuple[tor
 # ----------------------------------------------------------------------------- step functions
 
 def ctramp_step_loss(model: CTrAMP, batch: dict, device: torch.device, bf16: bool) -> torch.Tensor:
+    """CLIP loss of the batch; under torchrun, of the global batch: every rank's embeddings are
+    gathered (with gradients), so each pair is contrasted with all W x B - 1 others, as open_clip."""
     with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
         t, m, scale = model(batch["tokens"].to(device), batch["attention_mask"].to(device),
                             map_channels(batch["height"].to(device)))
-    return clip_loss(t, m, scale)
+    return clip_loss(gather_with_grad(t.float()), gather_with_grad(m.float()), scale)  # (W*B, E) each
 
 
 def ensemble_step_loss(model: MapCompletionEnsemble, batch: dict, device: torch.device,
                        bf16: bool) -> tuple[torch.Tensor, dict]:
-    x, kwargs = ensemble_inputs(batch, model.cfg.method, device)
+    cfg = unwrap(model).cfg  # model may be the DistributedDataParallel wrapper
+    x, kwargs = ensemble_inputs(batch, cfg.method, device)
     with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
         out = model(x, **kwargs)
     return ensemble_loss(out, batch["input_height"].to(device), batch["target_height"].to(device),
-                         batch["gt_obstacle"].to(device), model.cfg)
+                         batch["gt_obstacle"].to(device), cfg)
 
 
 @torch.no_grad()

@@ -4,6 +4,8 @@
     ctramp-train --config cpu --data data/dataset --out runs/cpu --stage ctramp --max-minutes 30
     ctramp-train --config cpu --data data/dataset --out runs/cpu --stage vae_cl --resume
     ctramp-train --config thesis --data data/dataset --out runs/thesis --bf16    # on a GPU
+    torchrun --nproc_per_node 4 -m ctramp_inference.training.train --config thesis \
+        --data data/dataset --out runs/thesis --bf16          # DDP on 4 GPUs (training/distributed.py)
 
 Stages: ``ctramp`` (contrastive pretraining), ``vae`` (baseline ensemble, no trajectory),
 ``vae_cl`` (ensemble conditioned on the frozen CTrAMP trajectory embedding; needs ``ctramp``
@@ -18,6 +20,10 @@ Outputs under --out:
 
 Time budget: each stage stops at its ``max_minutes`` (config, or --max-minutes) even mid-epoch;
 that partial epoch is then validated, saved and counted as done.
+
+Under torchrun each stage trains with DistributedDataParallel: the preset's batch is the global
+batch (batch_size / W per rank), every rank sees its own share of each epoch, the CLIP loss
+contrasts the global batch, and rank 0 alone validates, logs, checkpoints and exports.
 """
 from __future__ import annotations
 
@@ -29,16 +35,18 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, RandomSampler
 from tqdm import tqdm
 
 from ctramp_inference.models.bundle import load_ctramp, save_ctramp, save_ensemble
 from ctramp_inference.models.clip import clamp_logit_scale_, param_groups
 from ctramp_inference.models.serialization import ModelLoadError
 from ctramp_inference.training.configs import PresetConfig, StageTrainConfig, load_preset
+from ctramp_inference.training import distributed
 from ctramp_inference.training.datasets import PairDataset, TripletDataset
+from ctramp_inference.training.distributed import DistInfo, RankSplitSampler
 from ctramp_inference.training.preflight import check_dataset, check_run_dir
-from ctramp_inference.training.run_log import MetricsLog, pick_device, seed_everything
+from ctramp_inference.training.run_log import MetricsLog, seed_everything
 from ctramp_inference.training.steps import (VAL_POOL, build_ctramp, build_ensemble, ctramp_step_loss,  # noqa: F401
                                              ensemble_inputs, ensemble_step_loss, validate_ctramp,
                                              validate_ensemble)
@@ -54,8 +62,8 @@ def _lr_at(step: int, cfg: StageTrainConfig) -> float:
 
 def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, device: torch.device,
               epochs: int | None, max_minutes: float | None, resume: bool, limit: int | None = None,
-              log=print) -> dict:
-    """Train one stage; returns the last epoch's metrics row."""
+              log=print, dinfo: DistInfo = DistInfo()) -> dict:
+    """Train one stage; returns the last epoch's metrics row (rank 0's, under torchrun)."""
     seed_everything(preset.seed)
     stage_dir = out_dir / stage
     stage_dir.mkdir(parents=True, exist_ok=True)
@@ -86,9 +94,14 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
     model.to(device)
     groups = param_groups(model, tcfg.weight_decay)
     optimizer = torch.optim.AdamW(groups, lr=tcfg.lr)
-    drop_last = stage == "ctramp" and len(train_ds) > tcfg.batch_size
-    shuffle_gen = torch.Generator()
-    loader = DataLoader(train_ds, batch_size=tcfg.batch_size, shuffle=True, drop_last=drop_last,
+    shuffle_gen = torch.Generator()  # same seed on every rank: one order, split by RankSplitSampler
+    sampler = RankSplitSampler(RandomSampler(train_ds, generator=shuffle_gen), dinfo.rank, dinfo.world_size)
+    batch_size = distributed.per_rank_batch(tcfg.batch_size, dinfo)
+    if len(sampler) == 0:
+        raise SystemExit(f"{data_dir}: {len(train_ds)} train samples for stage {stage} cannot be split "
+                         f"over {dinfo.world_size} processes")
+    drop_last = stage == "ctramp" and len(sampler) > batch_size
+    loader = DataLoader(train_ds, batch_size=batch_size, sampler=sampler, drop_last=drop_last,
                         generator=shuffle_gen)
 
     ckpt_path = stage_dir / "checkpoint.pt"
@@ -105,6 +118,7 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
     if start_epoch >= n_epochs:
         log(f"[{stage}] already trained for {start_epoch} epochs; nothing to do")
         return metrics_log.rows[-1] if metrics_log.rows else {}
+    net, model = model, distributed.wrap(model, dinfo, device)  # net: the plain module to save/validate
 
     t0 = time.monotonic()
     row: dict = {}
@@ -113,7 +127,8 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
         shuffle_gen.manual_seed(preset.seed * 1000 + epoch)  # a resumed run sees the same order
         losses, parts_sum, n_batches = [], {}, 0
         out_of_time = False
-        bar = tqdm(loader, desc=f"{stage} epoch {epoch + 1}/{n_epochs}", leave=False, mininterval=10.0)
+        bar = tqdm(loader, desc=f"{stage} epoch {epoch + 1}/{n_epochs}", leave=False, mininterval=10.0,
+                   disable=not dinfo.is_main)
         ep_t0 = time.monotonic()
         for batch in bar:
             for g in optimizer.param_groups:
@@ -128,28 +143,35 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
                 torch.nn.utils.clip_grad_norm_([p for g in groups for p in g["params"]], tcfg.grad_clip)
             optimizer.step()
             if stage == "ctramp":
-                clamp_logit_scale_(model)
+                clamp_logit_scale_(net)
             step += 1
             n_batches += 1
             losses.append(float(loss.detach()))
             for k, v in parts.items():
                 parts_sum[k] = parts_sum.get(k, 0.0) + v
             bar.set_postfix(loss=f"{losses[-1]:.4f}")
-            if time.monotonic() - t0 > budget_s:
+            if distributed.any_rank(time.monotonic() - t0 > budget_s, device):  # all ranks stop together
                 out_of_time = True
                 break
         bar.close()
         train_s = time.monotonic() - ep_t0
+        means = distributed.mean_over_ranks(
+            {"train_loss": float(np.mean(losses)), **{f"train_{k}": v / n_batches for k, v in parts_sum.items()}},
+            device)
+        if not dinfo.is_main:  # rank 0 alone validates, logs, exports and checkpoints
+            if out_of_time:
+                break
+            continue
         if stage == "ctramp":
-            val = validate_ctramp(model, val_ds, device, tcfg.batch_size, preset.bf16)
+            val = validate_ctramp(net, val_ds, device, tcfg.batch_size, preset.bf16)
         else:
-            val = validate_ensemble(model, val_ds, device, tcfg.batch_size, preset.bf16)
-        row = {"epoch": epoch + 1, "step": step, "train_loss": float(np.mean(losses)),
-               **{f"train_{k}": v / n_batches for k, v in parts_sum.items()}, **val,
+            val = validate_ensemble(net, val_ds, device, tcfg.batch_size, preset.bf16)
+        row = {"epoch": epoch + 1, "step": step, "train_loss": means["train_loss"],
+               **{k: v for k, v in means.items() if k != "train_loss"}, **val,
                "lr": optimizer.param_groups[0]["lr"], "train_s": round(train_s, 2),
                "s_per_step": round(train_s / max(n_batches, 1), 4), "partial_epoch": out_of_time}
         if stage == "ctramp":
-            row["logit_scale"] = float(model.logit_scale.detach().exp())
+            row["logit_scale"] = float(net.logit_scale.detach().exp())
         metrics_log.append(row)
         metrics_log.plot(stage_dir / "loss.png", f"{stage} ({preset.name})")
         score = row.get("val_loss", row["train_loss"])
@@ -157,10 +179,10 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
         if score < best_val or not (model_dir / _export_marker(stage)).is_file():
             best_val = min(best_val, score)
             if stage == "ctramp":
-                save_ctramp(model, model_dir)
+                save_ctramp(net, model_dir)
             else:
-                save_ensemble(model, model_dir)
-        torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch + 1,
+                save_ensemble(net, model_dir)
+        torch.save({"model": net.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch + 1,
                     "step": step, "best_val": best_val, "config": preset.to_dict(), "stage": stage}, ckpt_path)
         log(f"[{stage}] epoch {epoch + 1}: " + ", ".join(
             f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items() if k != "epoch"))
@@ -202,15 +224,25 @@ def main(argv: list[str] | None = None) -> int:
         preset.bf16 = True
     if args.batch_size:
         preset.ctramp_train.batch_size = preset.vae_train.batch_size = args.batch_size
-    torch.set_num_threads(preset.num_threads)
-    device = pick_device(args.device)
-    out_dir = Path(args.out)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    print(f"ctramp-train: preset {preset.name}, device {device}, stages {', '.join(stages)}, out {out_dir}")
-    for stage in stages:
-        run_stage(stage, preset, Path(args.data), out_dir, device, args.epochs, args.max_minutes,
-                  args.resume, args.limit)
-    print(f"models written to {out_dir / 'models'}")
+    dinfo, device = distributed.init(args.device)
+    try:
+        for tcfg in (preset.ctramp_train, preset.vae_train):
+            distributed.per_rank_batch(tcfg.batch_size, dinfo)  # refuse before any work
+        # CPU ranks on one machine share its cores; under torchrun N = 1 this is the preset's count
+        threads = preset.num_threads if device.type == "cuda" else preset.num_threads // dinfo.local_world_size
+        torch.set_num_threads(max(1, threads))
+        out_dir = Path(args.out)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        log = print if dinfo.is_main else (lambda *_a, **_k: None)
+        ranks = f", {dinfo.world_size} processes (DDP)" if dinfo.enabled else ""
+        log(f"ctramp-train: preset {preset.name}, device {device}{ranks}, stages {', '.join(stages)}, out {out_dir}")
+        for stage in stages:
+            run_stage(stage, preset, Path(args.data), out_dir, device, args.epochs, args.max_minutes,
+                      args.resume, args.limit, log=log, dinfo=dinfo)
+            distributed.barrier()  # the next stage (vae_cl) reads what rank 0 exported
+        log(f"models written to {out_dir / 'models'}")
+    finally:
+        distributed.close()
     return 0
 
 
