@@ -4,9 +4,10 @@
     python run_stack.py                       # 2 robots, headless, until Ctrl-C
     python run_stack.py --robots 3 --seed 1000007 --duration 120 --record runs/live.bag
     python run_stack.py --no-sim --robots 2   # real robots: drivers publish odom + points
+    python run_stack.py --viewer              # plus the live web viewer on http://127.0.0.1:8080/
 
 Processes: ctramp_sim (world, unless --no-sim), per robot: mapping, navigator and inference,
-the trajectory relay, and optionally the recorder. Each child's output is prefixed with its
+the trajectory relay, and optionally the recorder and the web viewer (--viewer). Each child's output is prefixed with its
 name. Supervision policy (see README "Supervision"): a child that exits is reported by name
 with its exit code; per-robot nodes and the relay are restarted up to --max-restarts times,
 except on exit code 2 (configuration error: missing/corrupt model, bad parameter), which shuts
@@ -22,6 +23,7 @@ import sys
 from pathlib import Path
 
 from ctramp_stack.compose import COMPOSE_MODES, DEFAULT_COMPOSE  # plain Python, no rclpy
+from ctramp_sim.odom_noise_presets import ODOM_NOISE_PRESETS  # plain Python, no pybullet
 
 REPO_ROOT = Path(__file__).resolve().parent
 VENV_PYTHON = REPO_ROOT / ".venv" / "bin" / "python"
@@ -50,6 +52,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--no-sim", action="store_true",
                    help="do not start the simulator: real drivers publish /robotN/odom and /robotN/points")
     p.add_argument("--no-inference", action="store_true", help="do not start the inference nodes")
+    p.add_argument("--navigate", action="store_true",
+                   help="with --no-sim: also run the navigators, which publish /robotN/cmd_vel to the drivers "
+                        "(waypoints from the --params file, else sampled from /world/ground_truth)")
+    p.add_argument("--odom-noise", default="none", metavar="PRESET",
+                   help=f"sim odometry noise and drift: {', '.join(ODOM_NOISE_PRESETS)} (default none; "
+                        "ctramp_sim/odom_noise_presets.py)")
     p.add_argument("--model-dir", type=Path, default=REPO_ROOT / "models", help="trained weights")
     p.add_argument("--real-time", type=float, default=1.0,
                    help="sim speed target as a real-time factor (0 = as fast as possible)")
@@ -63,6 +71,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--resume", action="store_true",
                    help="continue the last run: mapping nodes restore its checkpoints (default: a fresh run)")
     p.add_argument("--status-period", type=float, default=2.0, help="status line period [s]")
+    p.add_argument("--viewer", type=int, nargs="?", const=8080, default=None, metavar="PORT",
+                   help="also serve the live web viewer (ctramp-viewer) on PORT (default 8080)")
+    p.add_argument("--viewer-host", default="127.0.0.1",
+                   help="address the viewer binds (default 127.0.0.1: this machine only)")
     args = p.parse_args(argv)
     if not 1 <= args.robots <= 6:
         p.error(f"--robots must be 1..6, got {args.robots}")
@@ -70,6 +82,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         p.error(f"--comm-range must be > 0 m, got {args.comm_range}")
     if args.duration < 0:
         p.error(f"--duration must be >= 0, got {args.duration}")
+    if args.viewer is not None and not 1 <= args.viewer <= 65535:
+        p.error(f"--viewer port must be 1..65535, got {args.viewer}")
+    if args.odom_noise not in ODOM_NOISE_PRESETS:
+        p.error(f"--odom-noise: unknown preset {args.odom_noise!r}; choose one of {', '.join(ODOM_NOISE_PRESETS)}")
+    if args.odom_noise != "none" and args.no_sim:
+        p.error("--odom-noise sets the simulator's odometry noise; it has no effect with --no-sim")
     if args.params is not None and not args.params.is_file():
         p.error(f"--params: no such file {args.params}")
     return args

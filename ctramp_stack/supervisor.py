@@ -96,6 +96,15 @@ def ros_args(namespace: str | None, params: dict[str, object], params_file: Path
     return out
 
 
+def odom_noise(args) -> dict[str, float]:
+    """The sim's odom_* parameters of --odom-noise; none passes nothing (a --params file rules)."""
+    preset = getattr(args, "odom_noise", "none")
+    if preset == "none":
+        return {}
+    from ctramp_sim.odom_noise_presets import odom_noise_parameters
+    return odom_noise_parameters(preset)
+
+
 def build_specs(args) -> list[ChildSpec]:
     py = sys.executable
     robots = [f"robot{k}" for k in range(1, args.robots + 1)]
@@ -105,14 +114,14 @@ def build_specs(args) -> list[ChildSpec]:
     if not args.no_sim:
         specs.append(ChildSpec("sim", [py, "-m", "ctramp_sim.sim_node", *ros_args(None, {
             "num_robots": args.robots, "seed": args.seed, "gui": bool(args.gui),
-            "real_time_factor": float(args.real_time)}, pf)], restartable=False))
+            "real_time_factor": float(args.real_time), **odom_noise(args)}, pf)], restartable=False))
     for k, rid in enumerate(robots, start=1):
         common = {"use_sim_time": sim_time, "robot_id": rid}
         run_dir = getattr(args, "run_dir", None)
         mapping = {**common, "checkpoint_dir": str(checkpoint_dir(run_dir))} if run_dir else common
         specs.append(ChildSpec(f"mapping.{rid}", [py, "-m", "ctramp_mapping.mapping_node",
                                                   *ros_args(f"/{rid}", mapping, pf)], restartable=True))
-        if not args.no_sim:
+        if not args.no_sim or getattr(args, "navigate", False):
             specs.append(ChildSpec(f"navigator.{rid}", [py, "-m", "ctramp_navigation.navigator_node", *ros_args(
                 f"/{rid}", {**common, "seed": args.seed * 10 + k}, pf)], restartable=True))
         if not args.no_inference:
@@ -121,6 +130,10 @@ def build_specs(args) -> list[ChildSpec]:
     specs.append(ChildSpec("relay", [py, "-m", "ctramp_relay.relay_node", *ros_args(None, {
         "use_sim_time": sim_time, "robot_ids": robots, "comm_range_m": float(args.comm_range)}, pf)],
         restartable=True))  # rebuilds from the latched trajectory topics
+    if getattr(args, "viewer", None) is not None:  # its own process in every --compose mode
+        specs.append(ChildSpec("viewer", [py, "-m", "ctramp_viewer.cli", "--port", str(args.viewer),
+                                          "--host", getattr(args, "viewer_host", "127.0.0.1"),
+                                          "--robots", str(args.robots)], restartable=True))
     if args.record is not None:
         specs.append(ChildSpec("recorder", [py, "-m", "ctramp_tools.recorder", "--all",
                                             "--output", str(args.record)], restartable=False, order=1))
@@ -231,13 +244,12 @@ def _signal(child: Child, sig: int) -> None:
         pass
 
 
-def missing_models(model_dir: Path) -> list[str]:
-    """Names of the files the inference node needs that are not in model_dir."""
-    try:
-        from ctramp_inference.predictor import required_model_files
-    except ImportError:
-        return ["ctramp_inference.predictor (not installed)"]
-    return [f for f in required_model_files() if not (model_dir / f).is_file()]
+def missing_models(model_dir: Path, params_file: Path | None = None, num_robots: int = 1) -> list[str]:
+    """Files the inference nodes will load (only the methods --params selects) missing in model_dir."""
+    from ctramp_stack.model_files import inference_methods, missing_models as missing_for
+
+    robots = [f"robot{k}" for k in range(1, num_robots + 1)]
+    return missing_for(model_dir, inference_methods(params_file, robots))
 
 
 def run(args) -> int:
@@ -245,7 +257,7 @@ def run(args) -> int:
     printer.line(f"[run_stack] ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
                  f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}")
     if not args.no_inference:
-        missing = missing_models(args.model_dir)
+        missing = missing_models(args.model_dir, args.params, args.robots)
         if missing:
             printer.line(f"[run_stack] error: model files missing in {args.model_dir}: {', '.join(missing)}; "
                          "train them (README 'Training') or pass --no-inference")

@@ -124,6 +124,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--costmap", choices=["own_map", "ground_truth"], default="own_map",
                    help="navigator obstacles: each robot's own elevation map (live-like) or the true mask")
     p.add_argument("--physics-hz", type=float, default=240.0)
+    p.add_argument("--odom-noise", default="none", metavar="PRESET",
+                   help="pose noise: none, jackal-wheel or bad (ctramp_sim/odom_noise_presets.py); the "
+                        "robots map and share trajectories from their noisy odometry")
     p.add_argument("--no-compress", action="store_true", help="uncompressed MCAP chunks")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
@@ -139,7 +142,7 @@ def config_from_args(opts: argparse.Namespace):
         lidar_rate_hz=opts.lidar_rate_hz, lidar_horizontal_steps=opts.lidar_steps,
         snapshot_period_s=opts.snapshot_period, odom_rate_hz=opts.odom_rate_hz,
         costmap_source=opts.costmap, physics_hz=opts.physics_hz, with_points=opts.with_points,
-        with_variance=opts.with_variance, compress=not opts.no_compress)
+        with_variance=opts.with_variance, compress=not opts.no_compress, odom_noise=opts.odom_noise)
     cfg.validate()
     return cfg
 

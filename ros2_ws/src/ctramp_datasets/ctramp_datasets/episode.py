@@ -14,6 +14,11 @@ moving for the whole episode.
 
 Deterministic per (config, seed): terrain, starts, routes and LiDAR noise derive from the seed
 and the simulation runs a fixed control/scan schedule.
+
+Pose noise (``odom_noise``, a preset of ctramp_sim.odom_noise_presets, default "none"): each robot
+then knows only its noisy odometry estimate (the sim's OdometryNoise model, seeded per robot),
+and uses it as the live stack does: scans are fused at the estimated sensor pose, the trajectory,
+the odometry in the bag and the navigator all use the estimate. Ground truth stays true.
 """
 from __future__ import annotations
 
@@ -29,6 +34,8 @@ from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
 from ctramp_navigation.costmap import obstacle_layer_from_elevation
 from ctramp_datasets.bag_writer import BagWriter
 from ctramp_sim.lidar import LidarConfig
+from ctramp_sim.odom_noise_presets import ODOM_NOISE_PRESETS, odom_noise_parameters
+from ctramp_sim.odometry import OdometryNoise, OdometryNoiseConfig, Pose3D
 from ctramp_navigation.navigator import Navigator, NavigatorConfig
 from ctramp_sim.terrain import Terrain, TerrainConfig, generate_terrain
 from ctramp_navigation.traversability import largest_traversable_region, sample_points
@@ -58,6 +65,7 @@ class EpisodeConfig:
     with_variance: bool = False            # also store the map variance layer (2x bag size)
     compress: bool = True                  # zstd MCAP chunks
     border_wall_m: float = 0.25            # virtual obstacle along the world's edge (no terrain beyond)
+    odom_noise: str = "none"               # odometry noise preset (ctramp_sim.odom_noise_presets)
 
     def validate(self) -> None:
         positive = ("sim_seconds", "lidar_rate_hz", "control_period_s", "map_update_period_s",
@@ -69,6 +77,8 @@ class EpisodeConfig:
             raise ValueError(f"n_robots must be in 1..6, got {self.n_robots}")
         if self.costmap_source not in COSTMAP_SOURCES:
             raise ValueError(f"costmap_source must be one of {COSTMAP_SOURCES}, got {self.costmap_source!r}")
+        if self.odom_noise not in ODOM_NOISE_PRESETS:
+            raise ValueError(f"odom_noise must be one of {', '.join(ODOM_NOISE_PRESETS)}, got {self.odom_noise!r}")
         if self.waypoints_per_route < 1 or self.lidar_horizontal_steps < 1:
             raise ValueError("waypoints_per_route and lidar_horizontal_steps must be >= 1")
 
@@ -108,6 +118,7 @@ class _Robot:
         self.traj = TrajectoryRecorder(cfg.trajectory_min_distance_m)
         self.distance_m = 0.0
         self.last_xy: tuple[float, float] | None = None
+        self.noise = OdometryNoise()   # set per episode seed in run_episode
 
     def new_route(self) -> None:
         n = self.cfg.waypoints_per_route
@@ -155,6 +166,11 @@ def run_episode(seed: int, bag_dir: Path | str, cfg: EpisodeConfig = EpisodeConf
                         seed=int(seed) % (2**31))
     robots = [_Robot(k, cfg, terrain, region, np.random.default_rng([seed, 0xC7A3, k]), lidar)
               for k in range(cfg.n_robots)]
+    p = odom_noise_parameters(cfg.odom_noise)
+    for r in robots:   # seeded like the sim node's (seed * 10 + robot index)
+        r.noise = OdometryNoise(OdometryNoiseConfig(
+            p["odom_position_sigma_m"], p["odom_yaw_sigma_rad"], 0.0, p["odom_drift_m_per_sqrt_m"],
+            p["odom_yaw_drift_rad_per_sqrt_m"], seed=int(seed) * 10 + r.k))
     border = _border_mask(terrain.shape, res, cfg.border_wall_m)
     obstacle_gt = np.where(terrain.obstacle_mask | border, 1, 0).astype(np.int8)
     for r in robots:
@@ -167,6 +183,7 @@ def run_episode(seed: int, bag_dir: Path | str, cfg: EpisodeConfig = EpisodeConf
     scan_every, map_every = every(1.0 / cfg.lidar_rate_hz), every(cfg.map_update_period_s)
     snap_every, odom_every = every(cfg.snapshot_period_s), every(1.0 / cfg.odom_rate_hz)
     scans = snapshots = 0
+    noisy = cfg.odom_noise != "none"
 
     with SimWorld(terrain, starts, lidar, gui=False, physics=PhysicsConfig(physics_hz=cfg.physics_hz)) as world, \
             BagWriter(bag_dir, compress=cfg.compress) as bag:
@@ -175,16 +192,21 @@ def run_episode(seed: int, bag_dir: Path | str, cfg: EpisodeConfig = EpisodeConf
         bag.write_occupancy_grid("/world/obstacles", (terrain.obstacle_mask * 100).astype(np.int8), res, 0.0)
         for step in range(control_steps + 1):
             t = world.sim_time_s
-            poses = [world.robot_pose(k) for k in range(cfg.n_robots)]
-            for r, pose in zip(robots, poses):
+            true_poses = [world.robot_pose(k) for k in range(cfg.n_robots)]
+            odoms = [r.noise.apply(world.odometry(r.k)) if noisy else None for r in robots]
+            poses = [od.pose for od in odoms] if noisy else true_poses   # what each robot knows
+            for r, pose, true in zip(robots, poses, true_poses):
                 x, y = float(pose.position[0]), float(pose.position[1])
                 r.traj.add(t, x, y, float(pose.position[2]))
+                tx, ty = float(true.position[0]), float(true.position[1])
                 if r.last_xy is not None:
-                    r.distance_m += float(np.hypot(x - r.last_xy[0], y - r.last_xy[1]))
-                r.last_xy = (x, y)
+                    r.distance_m += float(np.hypot(tx - r.last_xy[0], ty - r.last_xy[1]))
+                r.last_xy = (tx, ty)
             if step % scan_every == 0:
                 for r, scan in zip(robots, world.scan_all()):
-                    r.emap.fuse(scan.points_sensor, scan.sensor_rotation, scan.sensor_position, scan.stamp_s)
+                    rot, pos = _sensor_pose_at(poses[r.k], true_poses[r.k], scan.sensor_rotation,
+                                               scan.sensor_position)
+                    r.emap.fuse(scan.points_sensor, rot, pos, scan.stamp_s)
                     if cfg.with_points:
                         # as the live sim publishes them: sensor frame, pose in odom (mapping adds lidar_offset)
                         bag.write_points(f"/{r.id}/points", scan.points_sensor, scan.stamp_s, f"{r.id}/lidar")
@@ -194,7 +216,7 @@ def run_episode(seed: int, bag_dir: Path | str, cfg: EpisodeConfig = EpisodeConf
                     r.nav.update_map(_own_obstacle_grid(r.emap.elevation, res, border), res)
             if step % odom_every == 0:
                 for r in robots:
-                    od = world.odometry(r.k)
+                    od = odoms[r.k] if noisy else world.odometry(r.k)
                     bag.write_odometry(f"/{r.id}/odom", r.id, t, od.pose.position, od.pose.quaternion_xyzw,
                                        od.twist.linear_body, od.twist.angular_body)
             if step > 0 and step % snap_every == 0:
@@ -223,6 +245,18 @@ def run_episode(seed: int, bag_dir: Path | str, cfg: EpisodeConfig = EpisodeConf
         goals_skipped=[r.nav.stats["skipped"] for r in robots],
         known_fraction=[round(float(r.emap.known.mean()), 4) for r in robots],
         scans=scans, messages=messages)
+
+
+def _sensor_pose_at(estimate: Pose3D, true: Pose3D, sensor_rotation: np.ndarray,
+                    sensor_position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The sensor pose as the robot believes it: the true base->sensor mounting applied to the
+    estimated base pose (identity when estimate is true)."""
+    if estimate is true:
+        return sensor_rotation, sensor_position
+    r_true, r_est = true.rotation(), estimate.rotation()
+    mount_rot = r_true.T @ sensor_rotation                       # sensor in base_link
+    mount_pos = r_true.T @ (np.asarray(sensor_position) - true.position)
+    return r_est @ mount_rot, estimate.position + r_est @ mount_pos
 
 
 def _border_mask(shape: tuple[int, int], res: float, width_m: float) -> np.ndarray:

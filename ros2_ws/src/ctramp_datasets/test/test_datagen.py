@@ -133,3 +133,42 @@ def test_bad_arguments_are_errors(tmp_path: Path) -> None:
     assert exc.value.code == 2
     with pytest.raises(SystemExit):
         main(["--out", str(tmp_path), "--seeds", "0:2", "--sim-seconds", "0"])
+
+
+def test_sensor_pose_follows_the_estimated_base_pose() -> None:
+    from ctramp_common.transforms import yaw_to_quat
+    from ctramp_datasets.episode import _sensor_pose_at
+    from ctramp_sim.odometry import Pose3D
+
+    true = Pose3D(np.array([1.0, 2.0, 0.1]), yaw_to_quat(0.3))
+    r_true = true.rotation()
+    sensor_pos = true.position + r_true @ np.array([0.1, 0.0, 0.2])
+    assert _sensor_pose_at(true, true, r_true, sensor_pos)[1] is sensor_pos
+    est = Pose3D(np.array([1.5, 1.0, 0.1]), yaw_to_quat(0.3 + np.pi / 2))
+    rot, pos = _sensor_pose_at(est, true, r_true, sensor_pos)
+    np.testing.assert_allclose(rot, est.rotation(), atol=1e-12)
+    np.testing.assert_allclose(pos, est.position + est.rotation() @ [0.1, 0.0, 0.2], atol=1e-12)
+
+
+def test_odom_noise_preset_makes_noisy_pose_data(tmp_path: Path) -> None:
+    """--odom-noise bad: the robots map and report from a drifting estimate (odometry and
+    trajectory differ from a noise-free run of the same seed); an unknown preset is an error."""
+    args = ["--seeds", "3", "--workers", "1", "--sim-seconds", "4", "--cells", "128", "--lidar-steps", "90",
+            "--costmap", "ground_truth", "--no-progress"]
+    assert main(["--out", str(tmp_path / "clean"), *args]) == 0
+    assert main(["--out", str(tmp_path / "noisy"), *args, "--odom-noise", "bad"]) == 0
+
+    def odom_xy(bag: Path) -> np.ndarray:
+        with AnyReader([bag]) as reader:
+            conns = [c for c in reader.connections if c.topic == "/robot1/odom"]
+            return np.array([[m.pose.pose.position.x, m.pose.pose.position.y]
+                             for m in (reader.deserialize(raw, c.msgtype)
+                                       for c, _, raw in reader.messages(connections=conns))])
+
+    clean, noisy = odom_xy(tmp_path / "clean" / "env_000003"), odom_xy(tmp_path / "noisy" / "env_000003")
+    assert clean.shape == noisy.shape and clean.shape[0] > 10
+    offset = np.hypot(*(noisy - clean).T)
+    assert 0.01 < np.median(offset) < 2.0     # white noise + drift of the 'bad' preset, not garbage
+    with pytest.raises(SystemExit) as exc:
+        main(["--out", str(tmp_path / "x"), *args, "--odom-noise", "foo"])
+    assert exc.value.code == 2

@@ -1,0 +1,164 @@
+"""run_stack's supervisor with fake children (no ROS): restart policy, configuration errors,
+stop order and escalation; --odom-noise, --no-sim --navigate and per-method model files."""
+import signal
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import run_stack
+from ctramp_stack import supervisor as sup_mod
+from ctramp_stack.model_files import inference_methods
+from ctramp_stack.supervisor import ChildSpec, Printer, Supervisor, build_specs
+
+# A child that prints "ready", then exits on SIGINT with code 0 (or ignores SIGINT/SIGTERM).
+OBEDIENT = ("import signal, sys, time\n"
+            "signal.signal(signal.SIGINT, lambda *a: sys.exit(0))\n"
+            "print('ready', flush=True)\n"
+            "time.sleep(60)\n")
+STUBBORN = ("import signal, time\n"
+            "signal.signal(signal.SIGINT, signal.SIG_IGN); signal.signal(signal.SIGTERM, signal.SIG_IGN)\n"
+            "print('ready', flush=True)\n"
+            "time.sleep(60)\n")
+
+
+class Lines(Printer):
+    def __init__(self) -> None:
+        super().__init__()
+        self.tty = False
+        self.lines: list[str] = []
+
+    def line(self, text: str) -> None:
+        self.lines.append(text)
+
+    def wait_for(self, text: str, count: int = 1, timeout_s: float = 20.0) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if sum(text in line for line in list(self.lines)) >= count:
+                return True
+            time.sleep(0.02)
+        return False
+
+
+def _spec(name: str, code: str, restartable: bool = True, order: int = 0) -> ChildSpec:
+    return ChildSpec(name, [sys.executable, "-c", code], restartable=restartable, order=order)
+
+
+def _poll_until(sup: Supervisor, done, timeout_s: float = 20.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        sup.poll()
+        if done():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_restarts_up_to_the_limit_then_stops_the_stack(tmp_path):
+    printer = Lines()
+    sup = Supervisor([_spec("mapping.robot1", "import sys; sys.exit(3)")], printer, tmp_path / "logs", 2)
+    sup.start_all()
+    assert _poll_until(sup, lambda: sup.failure is not None)
+    child = sup.children[0]
+    assert child.exit_codes == [3, 3, 3] and child.restarts == 2
+    assert "mapping.robot1 exited 3 times (last code 3)" in sup.failure
+    assert sum("restarting mapping.robot1" in line for line in printer.lines) == 2
+    assert sup.stop_requested.is_set()
+    sup.stop_all()
+    assert (tmp_path / "logs" / "mapping.robot1.log").is_file()   # --log-dir: one log per child
+
+
+def test_configuration_error_is_never_retried():
+    sup = Supervisor([_spec("inference.robot1", "import sys; sys.exit(2)")], Lines(), None, 5)
+    sup.start_all()
+    assert _poll_until(sup, lambda: sup.failure is not None)
+    assert sup.children[0].exit_codes == [2] and "configuration error" in sup.failure
+
+
+def test_global_node_death_stops_the_stack():
+    sup = Supervisor([_spec("sim", "import sys; sys.exit(1)", restartable=False),
+                      _spec("mapping.robot1", OBEDIENT)], Lines(), None, 2)
+    sup.start_all()
+    assert _poll_until(sup, lambda: sup.failure is not None)
+    assert sup.failure == "sim exited with code 1"
+    sup.stop_all()
+    assert sup.children[1].proc.returncode == 0
+
+
+def test_stop_order_reverse_start_recorder_last_and_escalation(monkeypatch):
+    printer = Lines()
+    specs = [_spec("sim", OBEDIENT, restartable=False), _spec("recorder", OBEDIENT, restartable=False, order=1),
+             _spec("mapping.robot1", OBEDIENT), _spec("stubborn", STUBBORN)]
+    sup = Supervisor(specs, printer, None, 2)
+    sent: list[tuple[str, int, bool]] = []   # (child, signal, were the order-0 children all gone)
+    real_signal = sup_mod._signal
+
+    def spy(child, sig):
+        first_done = all(c.proc.poll() is not None for c in sup.children if c.spec.order == 0)
+        sent.append((child.spec.name, sig, first_done))
+        real_signal(child, sig)
+
+    monkeypatch.setattr(sup_mod, "_signal", spy)
+    sup.start_all()
+    assert printer.wait_for("] ready", count=4), printer.lines
+    t0 = time.monotonic()
+    sup.stop_all(grace_s=2.0)
+    assert time.monotonic() - t0 < 3.0
+    sigints = [name for name, sig, _ in sent if sig == signal.SIGINT]
+    assert sigints == ["stubborn", "mapping.robot1", "sim", "recorder"]   # reverse start, recorder last
+    assert [(n, s) for n, s, _ in sent if n == "stubborn"] == [
+        ("stubborn", signal.SIGINT), ("stubborn", signal.SIGTERM), ("stubborn", signal.SIGKILL)]
+    assert [done for n, s, done in sent if n == "recorder"] == [True]   # after everything else stopped
+    assert any("stubborn did not stop, killing it" in line for line in printer.lines)
+    codes = {c.spec.name: c.proc.returncode for c in sup.children}
+    assert codes["sim"] == codes["recorder"] == codes["mapping.robot1"] == 0
+    assert codes["stubborn"] == -signal.SIGKILL
+
+
+def test_unknown_odom_noise_preset_exits_2_naming_the_choices(capsys):
+    with pytest.raises(SystemExit) as exc:
+        run_stack.parse_args(["--odom-noise", "wobbly"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "wobbly" in err and "none, jackal-wheel, bad" in err
+
+
+def test_odom_noise_reaches_the_sim_parameters():
+    from ctramp_sim.odom_noise_presets import ODOM_NOISE_PRESETS
+    from ctramp_sim.sim_config import PARAMETERS
+
+    for preset in ODOM_NOISE_PRESETS.values():
+        assert set(preset) <= set(PARAMETERS)          # every preset key is a real sim parameter
+    sim = next(s for s in build_specs(run_stack.parse_args(["--odom-noise", "jackal-wheel"])) if s.name == "sim")
+    assert "odom_drift_m_per_sqrt_m:=0.02" in sim.argv and "odom_yaw_sigma_rad:=0.005" in sim.argv
+    sim = next(s for s in build_specs(run_stack.parse_args([])) if s.name == "sim")
+    assert not any(a.startswith("odom_") for a in sim.argv)
+
+
+def test_no_sim_runs_navigators_only_with_navigate():
+    names = [s.name for s in build_specs(run_stack.parse_args(["--no-sim"]))]
+    assert "sim" not in names and not any(n.startswith("navigator") for n in names)
+    names = [s.name for s in build_specs(run_stack.parse_args(["--no-sim", "--navigate"]))]
+    assert "navigator.robot1" in names and "navigator.robot2" in names and "sim" not in names
+
+
+def test_selected_method_needs_only_its_files(tmp_path):
+    robots = ["robot1", "robot2"]
+    assert inference_methods(None, robots) == ["vae_cl"]
+    p = tmp_path / "p.yaml"
+    p.write_text("/**/inference:\n  ros__parameters:\n    method: vae\n")
+    assert inference_methods(p, robots) == ["vae"]
+    p.write_text("/**/inference:\n  ros__parameters:\n    method: vae\n"
+                 "/robot2/inference:\n  ros__parameters:\n    method: vae_traj_raster\n")
+    assert inference_methods(p, robots) == ["vae", "vae_traj_raster"]
+    p.write_text("/**/elevation_mapping:\n  ros__parameters:\n    method: nonsense\n")
+    assert inference_methods(p, robots) == ["vae_cl"]
+
+    models = tmp_path / "models"
+    for f in ("vae/ensemble.json", "vae/obstacle.safetensors", "vae/terrain.safetensors"):
+        (models / f).parent.mkdir(parents=True, exist_ok=True)
+        (models / f).write_bytes(b"x")
+    p.write_text("/**/inference:\n  ros__parameters:\n    method: vae\n")
+    assert sup_mod.missing_models(models, p, 2) == []
+    assert "vae_cl/ensemble.json" in sup_mod.missing_models(models, None, 2)
