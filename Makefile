@@ -10,16 +10,36 @@ PY := $(VENV)/bin/python
 PKGS := $(sort $(filter-out %/ctramp_msgs,$(patsubst %/setup.py,%,$(wildcard ros2_ws/src/ctramp_*/setup.py))))
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
+# torch is pinned (requirements.txt). This machine has the CPU wheel on disk; elsewhere PyPI
+# serves the multi-GB CUDA build, so on another machine run
+#   make setup TORCH_INDEX_URL=https://download.pytorch.org/whl/cpu
+# to install the same version's CPU wheel first (requirements.txt then finds it satisfied).
+TORCH_INDEX_URL ?=
+TORCH_PIN := $(shell grep -m1 '^torch==' requirements.txt)
 
-.PHONY: setup run test msgs bench clean chromium
+.PHONY: setup run test msgs bench clean chromium check-tools
 
 setup: $(VENV)/.pkgs-stamp msgs
 
-$(PY):
+# What a fresh machine needs besides Python: cmake and a C/C++ compiler (ctramp_msgs is built
+# from source) and the venv module (Debian ships it apart). Names the Debian packages to install.
+check-tools:
+	@missing=""; \
+	command -v cmake >/dev/null || missing="$$missing cmake"; \
+	{ command -v cc >/dev/null && command -v c++ >/dev/null; } || missing="$$missing build-essential"; \
+	[ -n "$(PYTHON)" ] || missing="$$missing python3"; \
+	[ -z "$(PYTHON)" ] || $(PYTHON) -c "import ensurepip, venv" 2>/dev/null || \
+	  missing="$$missing python3-venv"; \
+	if [ -n "$$missing" ]; then \
+	  echo "error: missing build tools; on Debian/Ubuntu install them with:"; \
+	  echo "  sudo apt-get install$$missing"; exit 1; fi
+
+$(PY): | check-tools
 	$(PYTHON) -m venv $(VENV)
 
 $(VENV)/.deps-stamp: requirements.txt requirements-build.txt | $(PY)
 	$(PY) -m pip install -q --upgrade pip
+	$(if $(TORCH_INDEX_URL),$(PY) -m pip install -q "$(TORCH_PIN)" --index-url $(TORCH_INDEX_URL))
 	$(PY) -m pip install -q -r requirements.txt -r requirements-build.txt
 	touch $@
 
@@ -37,7 +57,7 @@ chromium:
 	@[ -x /usr/bin/chromium ] || { S=$$([ "$$(id -u)" = 0 ] || echo sudo); $$S apt-get update -q && \
 	  DEBIAN_FRONTEND=noninteractive $$S apt-get install -y -q chromium chromium-driver; }
 
-msgs: $(VENV)/.deps-stamp
+msgs: $(VENV)/.deps-stamp | check-tools
 	VENV=$(abspath $(VENV)) tools/build_msgs.sh
 
 run: setup
