@@ -50,6 +50,7 @@ class Navigator:
         self._origin_xy = (0.0, 0.0)
         self._map_version = 0
         self._planned_map_version = -1
+        self._checked_map_version = -1   # map version last checked against the current plan
         self._prediction: tuple[np.ndarray, np.ndarray] | None = None  # (height, confidence)
         self._prediction_stamp_s = -math.inf
         self._costmap: Costmap | None = None
@@ -289,11 +290,15 @@ class Navigator:
         if t_s - self._last_plan_t >= self.cfg.replan_period_s:
             return True
         if self._map_version != self._planned_map_version:
-            cm = self._build_costmap(x, y)
-            if path_blocked(cm, self._plan.path_xy, self._follower.path_index,
-                            max(self.cfg.footprint_clear_radius_m,
-                                self.cfg.costmap.robot_radius_m), (x, y)):
-                return True
+            # Check a new map against the plan once, not at every control tick until the
+            # min_replan_interval_s replan: the costmap build is the navigator's main cost.
+            if self._map_version != self._checked_map_version:
+                self._checked_map_version = self._map_version
+                cm = self._build_costmap(x, y)
+                if path_blocked(cm, self._plan.path_xy, self._follower.path_index,
+                                max(self.cfg.footprint_clear_radius_m,
+                                    self.cfg.costmap.robot_radius_m), (x, y)):
+                    return True
             return t_s - self._last_plan_t >= self.cfg.min_replan_interval_s
         return False
 

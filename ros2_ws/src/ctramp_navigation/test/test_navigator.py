@@ -290,3 +290,24 @@ def test_navigator_drives_jackal_in_sim_world_to_sampled_waypoints(map_mode):
     assert math.dist(end[:2], goals[-1]) <= nav.cfg.goal_tolerance_m
     if map_mode == "discovered":
         assert nav.stats["plans"] > 3  # replanned as the map filled in
+
+
+def test_unchanged_map_is_checked_against_the_plan_once(monkeypatch):
+    """A map update that does not block the path costs one costmap build, not one per control
+    tick until min_replan_interval_s has passed (issue 15: work repeated when nothing changed)."""
+    cfg = NavigatorConfig(min_replan_interval_s=5.0, replan_period_s=100.0)
+    nav = Navigator(cfg)
+    grid = np.zeros((60, 60), np.int8)
+    nav.update_map(grid, RES)
+    nav.set_waypoints(np.array([[5.0, 3.0]]))
+    robot = Unicycle(1.0, 3.0, 0.0)
+    drive(nav, robot, 0.5)                       # planned
+    builds = []
+    original = nav._build_costmap
+    monkeypatch.setattr(nav, "_build_costmap", lambda x, y: builds.append(1) or original(x, y))
+    nav.update_map(grid, RES)                    # same free map, new version
+    t_end = robot.t + 2.0
+    while robot.t < t_end:                       # 20 control ticks, all before min_replan_interval_s
+        v, w = nav.compute_cmd(robot.x, robot.y, robot.yaw, robot.t)
+        robot.step(v, w)
+    assert len(builds) == 1
