@@ -62,6 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="ctramp-container", description=__doc__.split("\n\n")[0])
     ap.add_argument("--spec", required=True, help="JSON list of nodes, or @FILE holding it")
     ap.add_argument("--name", default="container", help="process name used in messages")
+    ap.add_argument("--separate-clocks", action="store_true",
+                    help="keep one /clock subscription per node (default: one per process; benchmarks)")
     args = ap.parse_args(argv)
     try:
         text = Path(args.spec[1:]).read_text() if args.spec.startswith("@") else args.spec
@@ -69,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError) as exc:  # json.JSONDecodeError is a ValueError
         print(f"[{args.name}] error: {exc}", file=sys.stderr, flush=True)
         return CONFIG_ERROR_EXIT
-    return run_nodes(entries, args=None, process_name=args.name)
+    return run_nodes(entries, args=None, process_name=args.name, share_clock=not args.separate_clocks)
 
 
 if __name__ == "__main__":

@@ -45,7 +45,8 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
     return run_nodes([NodeEntry(name, factory, config_errors)], args)
 
 
-def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_name: str | None = None) -> int:
+def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_name: str | None = None,
+              share_clock: bool = True) -> int:
     """Several nodes on one executor in this process (a component container); the exit code.
 
     0: clean stop; 2: a factory raised a configuration error (reported with the node's name;
@@ -72,6 +73,8 @@ def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_n
                 node.destroy_node()
             rclpy.try_shutdown()
             return CONFIG_ERROR_EXIT
+    if share_clock:
+        share_clock_subscription([node for _, node in nodes])
     executor = SingleThreadedExecutor()
     for _, node in nodes:
         executor.add_node(node)
@@ -102,6 +105,32 @@ def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_n
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def share_clock_subscription(nodes: list[Node]) -> int:
+    """One /clock subscription for every use_sim_time node of this process; returns how many
+    were dropped.
+
+    Each rclpy node's TimeSource subscribes to /clock on its own, so a process of k nodes takes
+    and runs k callbacks per /clock message (50 per second each). The first node's TimeSource
+    drives the other nodes' clocks instead (TimeSource.attach_clock, as a node does for extra
+    clocks). Uses rclpy's TimeSource internals (_time_source, _clock_sub; rclpy 7, Jazzy); a
+    node whose internals differ keeps its own subscription.
+    """
+    shared, dropped = None, 0
+    for node in nodes:
+        source = getattr(node, "_time_source", None)
+        sub = getattr(source, "_clock_sub", None)
+        if sub is None:
+            continue
+        if shared is None:
+            shared = source
+            continue
+        node.destroy_subscription(sub)
+        source._clock_sub = None
+        shared.attach_clock(node.get_clock())
+        dropped += 1
+    return dropped
 
 
 def raising_node(exc: BaseException, nodes: list[tuple[str, Node]]) -> str | None:
