@@ -37,3 +37,18 @@ class MisconfiguredNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("misconfigured", **kwargs)
         raise ValueError("invalid parameter 'rate_hz': must be > 0")
+
+
+class SimClockNode(Node):
+    """Prints its node clock once it reads sim time (use_sim_time:=true)."""
+
+    def __init__(self, **kwargs) -> None:
+        from rclpy.clock import Clock, ClockType
+
+        super().__init__("sim_clock", **kwargs)
+        self.create_timer(0.05, self._report, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _report(self) -> None:
+        now = self.get_clock().now().nanoseconds
+        if now > 0:
+            print(f"clock {self.get_fully_qualified_name()} {now}", flush=True)

@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -61,6 +62,34 @@ def test_two_nodes_with_own_namespace_and_parameters_stop_cleanly() -> None:
         rest, _ = proc.communicate(timeout=20)
     assert proc.returncode == 0, rest
     assert "shutdown /robot1/talker" in rest and "shutdown /robot2/talker" in rest, rest
+
+
+@pytest.mark.ros
+def test_nodes_of_a_process_share_one_clock_subscription(ros_node) -> None:
+    from builtin_interfaces.msg import Time
+    from rosgraph_msgs.msg import Clock
+
+    sim = ["-p", "use_sim_time:=true"]
+    proc = _container([{"name": f"clock.robot{k}", "factory": "container_test_nodes:SimClockNode",
+                        "args": ["--ros-args", "-r", f"__ns:=/robot{k}", *sim]} for k in (1, 2, 3)])
+    pub = ros_node.node.create_publisher(Clock, "/clock", 10)
+    try:
+        assert ros_node.wait_for_subscriber("/clock", timeout_s=60.0)
+        lines: list[str] = []
+
+        def every_clock_moved() -> bool:
+            pub.publish(Clock(clock=Time(sec=42)))
+            return all(f"clock /robot{k}/sim_clock 42000000000" in "".join(lines) for k in (1, 2, 3))
+
+        reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+        reader.start()
+        assert ros_node.spin_until(every_clock_moved, timeout_s=30.0), "".join(lines)
+        # three nodes, one subscription (the other two are destroyed right after construction)
+        assert ros_node.spin_until(lambda: ros_node.node.count_subscribers("/clock") == 1, timeout_s=10.0)
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(timeout=20)
+    assert proc.returncode == 0
 
 
 @pytest.mark.ros
