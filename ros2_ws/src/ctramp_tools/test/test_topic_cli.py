@@ -48,3 +48,23 @@ def test_echo_once_receives_latched_map(ros_node, spawn) -> None:
     log = Path(proc.log_path).read_text()
     assert proc.poll() == 0, log
     assert "width: 7" in log and "data: [0.25, 0.25" in log
+
+
+@pytest.mark.ros
+def test_hz_reports_the_publish_rate(ros_node, spawn) -> None:
+    """ctramp-topic hz on a best-effort stream published at 20 Hz (wall timer) reports about 20."""
+    import re
+
+    from ctramp_common.qos import SENSOR_QOS
+    from std_msgs.msg import String
+
+    pub = ros_node.node.create_publisher(String, "/topic_cli_test/chatter", SENSOR_QOS)
+    ros_node.node.create_timer(0.05, lambda: pub.publish(String(data="x")))
+    proc = spawn([sys.executable, "-m", "ctramp_tools.topic_cli", "hz", "/topic_cli_test/chatter",
+                  "--count", "30", "--timeout", "40"], name="hz")
+    ros_node.spin_until(lambda: proc.poll() is not None, 60.0)
+    log = Path(proc.log_path).read_text()
+    assert proc.poll() == 0, log
+    rates = [float(r) for r in re.findall(r"average rate: ([\d.]+)", log)]
+    assert rates, log
+    assert 10.0 < rates[-1] < 30.0, log     # 20 Hz; wide bounds: a shared CPU delays timers
