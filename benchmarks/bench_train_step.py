@@ -5,6 +5,12 @@ Run: .venv/bin/python benchmarks/bench_train_step.py [--config cpu] [--steps 7] 
 Times forward + backward + AdamW step on random synthetic batches at the preset's map size
 (2 threads), after 2 warm-up steps, and prints the median / min of ``--steps`` runs and how many
 steps / samples fit in 10 minutes.
+
+Under torchrun the model is wrapped in DistributedDataParallel and the CLIP loss gathers over
+ranks, as in ctramp-train, so the two launches compare side by side (the per-rank batch is the
+given one):
+    .venv/bin/python benchmarks/bench_train_step.py --only ctramp
+    .venv/bin/torchrun --standalone --nproc_per_node 1 benchmarks/bench_train_step.py --only ctramp
 """
 from __future__ import annotations
 
@@ -19,6 +25,8 @@ from ctramp_inference.models.clip import clamp_logit_scale_, clip_loss, param_gr
 from ctramp_inference.models.ensemble import ensemble_loss
 from ctramp_inference.models.inputs import map_channels, rasterize_trajectory
 from ctramp_inference.tokenizer import tokenize_batch
+from ctramp_inference.training import distributed
+from ctramp_inference.training.distributed import gather_with_grad, unwrap
 from ctramp_inference.training.configs import load_preset
 from ctramp_inference.training.train import build_ctramp, build_ensemble, ensemble_inputs
 
@@ -62,7 +70,7 @@ def main() -> None:
     torch.set_num_threads(preset.num_threads)
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
-    dev = torch.device("cpu")
+    info, dev = distributed.init("cpu")
     for stage in ("ctramp", "vae", "vae_cl", "vae_traj_raster"):
         if args.only and stage != args.only:
             continue
@@ -71,36 +79,44 @@ def main() -> None:
             model = build_ctramp(preset).train()
             batch = fake_batch(b, preset.map_cells, rng)
             opt = torch.optim.AdamW(param_groups(model, 0.1), lr=1e-4)
+            model = distributed.wrap(model, info, dev)
 
             def step() -> None:
                 with torch.autocast("cpu", dtype=torch.bfloat16, enabled=args.bf16):
-                    out = model(batch["tokens"], batch["attention_mask"], map_channels(batch["height"]))
-                loss = clip_loss(*out)
+                    t, m, scale = model(batch["tokens"], batch["attention_mask"], map_channels(batch["height"]))
+                loss = clip_loss(gather_with_grad(t.float()), gather_with_grad(m.float()), scale)
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
-                clamp_logit_scale_(model)
+                clamp_logit_scale_(unwrap(model))
+                distributed.any_rank(False, dev)  # the loop's per-step time-budget check
         else:
             b = args.vae_batch or preset.vae_train.batch_size
             model = build_ensemble(preset, stage).train()
             batch = fake_batch(b, preset.map_cells, rng)
             opt = torch.optim.AdamW(param_groups(model, 1e-5), lr=1e-3)
             x, kw = ensemble_inputs(batch, stage, dev)
+            model = distributed.wrap(model, info, dev)
 
             def step() -> None:
                 with torch.autocast("cpu", dtype=torch.bfloat16, enabled=args.bf16):
                     out = model(x, **kw)
                 loss, _ = ensemble_loss(out, batch["input_height"], batch["target_height"], batch["gt_obstacle"],
-                                        model.cfg)
+                                        unwrap(model).cfg)
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
+                distributed.any_rank(False, dev)
         times = time_steps(step, args.steps)
         med = statistics.median(times)
         n_params = sum(p.numel() for p in model.parameters())
-        print(f"{stage:16s} batch {b:3d} cells {preset.map_cells} bf16={args.bf16}: median {med:.3f} s/step "
+        if not info.is_main:
+            continue
+        launch = f"torchrun W={info.world_size}" if info.enabled else "plain"
+        print(f"{launch:12s} {stage:16s} batch {b:3d} cells {preset.map_cells} bf16={args.bf16}: median {med:.3f} s/step "
               f"(min {min(times):.3f}, {args.steps} runs), {n_params / 1e6:.2f} M params, "
-              f"10 min = {600 / med:.0f} steps = {600 / med * b:.0f} samples")
+              f"10 min = {600 / med:.0f} steps = {600 / med * b:.0f} samples", flush=True)
+    distributed.close()
 
 
 if __name__ == "__main__":
