@@ -62,11 +62,15 @@ def _cylinder_inertia_y(m: float, r: float, w: float) -> str:
     return f'<inertia ixx="{side:.6f}" iyy="{m * r * r / 2:.6f}" izz="{side:.6f}" ixy="0" ixz="0" iyz="0"/>'
 
 
+def chassis_box(spec: JackalSpec = JackalSpec()) -> tuple[float, tuple[float, float, float]]:
+    """(z of the chassis box centre in base_link [m], box size x, y, z [m]): the collision box."""
+    chassis_h = spec.height_m - spec.ground_clearance_m
+    return spec.ground_clearance_m + chassis_h / 2 - spec.wheel_radius_m, (spec.length_m, spec.chassis_width_m, chassis_h)
+
+
 def jackal_urdf(spec: JackalSpec = JackalSpec()) -> str:
     """URDF text for the robot described by spec."""
-    chassis_h = spec.height_m - spec.ground_clearance_m
-    chassis_z = spec.ground_clearance_m + chassis_h / 2 - spec.wheel_radius_m
-    chassis = (spec.length_m, spec.chassis_width_m, chassis_h)
+    chassis_z, chassis = chassis_box(spec)
     size = " ".join(f"{v:.4f}" for v in chassis)
     lx, ly, lz = spec.lidar_offset_m
     parts = [

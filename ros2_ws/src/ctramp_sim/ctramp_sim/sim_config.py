@@ -11,7 +11,7 @@ from ctramp_sim.lidar import LidarConfig
 from ctramp_sim.odometry import OdometryNoiseConfig
 from ctramp_sim.terrain import Terrain, TerrainConfig, generate_terrain, load_terrain
 from ctramp_navigation.traversability import contains, free_mask, largest_traversable_region, sample_points
-from ctramp_sim.world import MAX_ROBOTS, PhysicsConfig
+from ctramp_sim.world import MAX_ROBOTS, RAY_CASTERS, PhysicsConfig
 
 # name -> (default, description)
 PARAMETERS: dict[str, tuple[object, str]] = {
@@ -30,6 +30,8 @@ PARAMETERS: dict[str, tuple[object, str]] = {
     "lidar_range_m": (12.0, "LiDAR maximum range [m]"),
     "lidar_noise_sigma_m": (0.01, "LiDAR Gaussian range noise [m]"),
     "lidar_threads": (2, "rayTestBatch threads (0 = Bullet decides)"),
+    "lidar_ray_caster": ("pybullet", "LiDAR ray caster: pybullet (rayTestBatch on the mesh) or heightfield "
+                                     "(numpy, terrain + boxes + other robots' chassis; docs/performance.md)"),
     "physics_hz": (240.0, "physics step rate [Hz]"),
     "physics_substeps": (1, "Bullet sub-steps per physics step"),
     "real_time_factor": (1.0, "target sim/wall speed; 0 = as fast as possible"),
@@ -62,6 +64,8 @@ def check_run_parameters(p: dict) -> PhysicsConfig:
     _require(p["physics_substeps"] >= 1, "physics_substeps", "must be >= 1")
     _require(p["real_time_factor"] >= 0, "real_time_factor", "must be >= 0")
     _require(p["odom_rate_hz"] >= 20, "odom_rate_hz", "must be >= 20")
+    _require(p["lidar_ray_caster"] in RAY_CASTERS, "lidar_ray_caster",
+             f"must be one of {', '.join(RAY_CASTERS)}, got {p['lidar_ray_caster']!r}")
     _require(p["cmd_vel_timeout_s"] >= 0, "cmd_vel_timeout_s", "must be >= 0")
     for name in ("odom_position_sigma_m", "odom_yaw_sigma_rad", "odom_drift_m_per_sqrt_m",
                  "odom_yaw_drift_rad_per_sqrt_m"):

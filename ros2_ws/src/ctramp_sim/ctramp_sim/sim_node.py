@@ -66,7 +66,7 @@ class SimNode(Node):
         physics = check_run_parameters(p)
         self.spec = JackalSpec()
         self.world = SimWorld(self.terrain, starts, self.lidar_cfg, gui=bool(p["gui"]), physics=physics,
-                              spec=self.spec)
+                              spec=self.spec, ray_caster=p["lidar_ray_caster"])
         self.tick_s = 1.0 / p["odom_rate_hz"]
         self.cmd_timeout_s = float(p["cmd_vel_timeout_s"])
         self.bad_cmd_count = 0

@@ -40,12 +40,14 @@ from typing import Sequence
 import numpy as np
 import pybullet as pb
 
-from ctramp_sim.jackal import WHEEL_JOINTS, JackalSpec, clamp_cmd, skid_steer_wheel_speeds, urdf_path
+from ctramp_sim.heightfield_raycast import HeightfieldRayCaster
+from ctramp_sim.jackal import WHEEL_JOINTS, JackalSpec, chassis_box, clamp_cmd, skid_steer_wheel_speeds, urdf_path
 from ctramp_sim.lidar import MAX_RAYS_PER_BATCH, LidarConfig, LidarModel, LidarScan
 from ctramp_sim.odometry import OdomSample, Pose3D, Twist3D
 from ctramp_sim.terrain import Terrain
 
 MAX_ROBOTS = 6
+RAY_CASTERS = ("pybullet", "heightfield")  # LiDAR back ends, see scan()
 
 
 @dataclass(frozen=True)
@@ -82,7 +84,10 @@ class SimWorld:
 
     def __init__(self, terrain: Terrain, starts_xy_yaw: Sequence[Sequence[float]],
                  lidar_cfg: LidarConfig = LidarConfig(), gui: bool = False,
-                 physics: PhysicsConfig = PhysicsConfig(), spec: JackalSpec = JackalSpec()) -> None:
+                 physics: PhysicsConfig = PhysicsConfig(), spec: JackalSpec = JackalSpec(),
+                 ray_caster: str = "pybullet") -> None:
+        if ray_caster not in RAY_CASTERS:
+            raise ValueError(f"ray_caster must be one of {', '.join(RAY_CASTERS)}, got {ray_caster!r}")
         starts = np.asarray(starts_xy_yaw, np.float64).reshape(-1, 3)
         if not 1 <= len(starts) <= MAX_ROBOTS:
             raise ValueError(f"need 1..{MAX_ROBOTS} start poses, got {len(starts)}")
@@ -110,6 +115,11 @@ class SimWorld:
             self._robots.append(self._add_robot(float(x), float(y), float(yaw)))
         self._cmd = np.zeros((len(self._robots), 2))         # (v, w) commanded
         self._yaw_integral = np.zeros(len(self._robots))     # [rad] integrated yaw-rate error
+        self._heightfield = (HeightfieldRayCaster(terrain.heights, terrain.resolution_m)
+                             if ray_caster == "heightfield" else None)
+        self._boxes: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []  # (ray body, centre, rot, half)
+        chassis_z, chassis_size = chassis_box(spec)
+        self._chassis_centre, self._chassis_half = np.array([0.0, 0.0, chassis_z]), np.asarray(chassis_size) / 2
         self._lidars = [LidarModel(lidar_cfg, np.random.default_rng([lidar_cfg.seed, k]))
                         for k in range(len(self._robots))]
 
@@ -169,6 +179,8 @@ class SimWorld:
         for client in (self._pb, self._rays):
             shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=list(half_extents_xyz), **client)
             body = pb.createMultiBody(0, shape, basePosition=list(center_xyz), baseOrientation=orientation, **client)
+        rot = np.asarray(pb.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+        self._boxes.append((body, np.asarray(center_xyz, np.float64), rot, np.asarray(half_extents_xyz, np.float64)))
         return body
 
     # ----------------------------------------------------------------- control and time
@@ -277,13 +289,34 @@ class SimWorld:
         return np.concatenate(bodies), np.concatenate(fractions)
 
     def scan(self, k: int) -> LidarScan:
-        """Scan of robot k at the current sim time; hits on its own body are dropped."""
-        self._sync_proxies()
+        """Scan of robot k at the current sim time; hits on its own body are dropped.
+
+        ray_caster "pybullet": rayTestBatch in the ray client (exact mesh, wheels included);
+        "heightfield": HeightfieldRayCaster on the terrain, the added boxes and the other
+        robots' chassis boxes (no wheels); hit body ids are those of the ray client either way.
+        """
         position, rot = self.sensor_pose(k)
         lidar = self._lidars[k]
+        if self._heightfield is not None:
+            return self._scan_heightfield(k, position, rot)
+        self._sync_proxies()
         starts, ends = lidar.rays_in_parent(self._lidar_offset - self._com_offset)  # proxy base = COM frame
         bodies, fractions = self._cast(starts, ends, self._proxies[k])
         return lidar.scan_from_hits(bodies, fractions, (self._proxies[k],), position, rot, self.sim_time_s)
+
+    def _scan_heightfield(self, k: int, position: np.ndarray, rot: np.ndarray) -> LidarScan:
+        lidar = self._lidars[k]
+        starts, ends = lidar.world_rays(position, rot)
+        ids = [self.ray_mesh_body] + [b[0] for b in self._boxes]
+        boxes = [b[1:] for b in self._boxes]
+        for r in range(self.num_robots):
+            if r != k:
+                base, _, r_rot = self._base_state(r)
+                boxes.append((base + r_rot @ self._chassis_centre, r_rot, self._chassis_half))
+                ids.append(self._proxies[r])
+        kind, fractions = self._heightfield.cast(starts, ends, boxes)
+        bodies = np.where(kind >= 0, np.asarray(ids)[np.maximum(kind, 0)], -1)
+        return lidar.scan_from_hits(bodies, fractions, (), position, rot, self.sim_time_s)
 
     def scan_all(self) -> list[LidarScan]:
         return [self.scan(k) for k in range(self.num_robots)]
