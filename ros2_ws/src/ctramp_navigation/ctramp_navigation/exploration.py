@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ctramp_navigation.frontiers import Frontier, FrontierConfig, choose_frontier, expected_information, \
-    information_weight
+from ctramp_navigation.frontiers import (Frontier, FrontierConfig, closed_layers, choose_frontier,
+                                         expected_information, information_weight)
 from ctramp_navigation.navigator import Navigator, NavState
 
 
@@ -99,7 +99,7 @@ class Explorer:
         i, j = self.goal.goal_ij
         res = self.nav.map_geometry[0]
         r = max(1, int(round(self.cfg.frontiers.sensor_range_m / res)))
-        w = information_weight(layers)
+        w = information_weight(closed_layers(layers, res, self.cfg.frontiers.gap_closing_m))
         ny, nx = w.shape
         win = w[max(0, j - r):min(ny, j + r + 1), max(0, i - r):min(nx, i + r + 1)]
         # a box sum bounds the disc sum from above: cheap, and exhausted means really exhausted

@@ -1,0 +1,241 @@
+"""ctramp-nav-eval's report: per-run JSON, a markdown summary with medians and 95% bootstrap CIs
+over environments, paired differences against ``own`` / nearest frontier, bytes, PNG plots.
+
+Times of failed goals (and explorations that never reach the coverage goal) are censored at
+the time limit, so a failure never looks fast; the success counts are given beside them.
+"""
+from __future__ import annotations
+
+import json
+import math
+import platform
+from pathlib import Path
+
+import numpy as np
+
+from ctramp_inference.metrics import mean_ci
+from ctramp_evaluation.team_exploration import time_to_coverage
+from ctramp_evaluation.variants import EXPLORE_VARIANTS, GOAL_VARIANTS
+
+
+def median_ci(values, level: float = 0.95, n_boot: int = 2000, seed: int = 0) -> tuple[float, float, float, int]:
+    """Median and percentile-bootstrap CI, NaNs dropped -> (median, lo, hi, n)."""
+    v = np.asarray(values, np.float64)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return math.nan, math.nan, math.nan, 0
+    if v.size == 1:
+        return float(v[0]), math.nan, math.nan, 1
+    boots = np.median(v[np.random.default_rng(seed).integers(0, v.size, (n_boot, v.size))], axis=1)
+    a = (1 - level) / 2
+    return float(np.median(v)), float(np.quantile(boots, a)), float(np.quantile(boots, 1 - a)), int(v.size)
+
+
+def _fmt(m: tuple, digits: int = 1) -> str:
+    med, lo, hi, n = m
+    if not math.isfinite(med):
+        return "-"
+    ci = f" [{lo:.{digits}f}, {hi:.{digits}f}]" if math.isfinite(lo) else ""
+    return f"{med:.{digits}f}{ci}"
+
+
+def load_rows(out: Path) -> tuple[list[dict], list[str]]:
+    rows, errors = [], []
+    path = out / "runs.jsonl"
+    if path.exists():
+        for line in path.read_text().splitlines():
+            if line.strip():
+                unit = json.loads(line)
+                rows += unit["rows"]
+                if unit.get("error"):
+                    errors.append(f"{unit['key']}: {unit['error']}")
+    return rows, errors
+
+
+def _paired(rows: list[dict], variants, key: str) -> dict[str, dict[int, float]]:
+    """variant -> {seed: value}, only seeds every variant has."""
+    by = {v: {r["seed"]: r[key] for r in rows if r["variant"] == v} for v in variants}
+    common = set.intersection(*(set(d) for d in by.values())) if by else set()
+    return {v: {s: d[s] for s in sorted(common)} for v, d in by.items()}
+
+
+def goal_section(rows: list[dict], setting: str, timeout_s: float) -> tuple[list[str], dict]:
+    rows = [r for r in rows if r["experiment"] == "goals" and r["setting"] == setting]
+    variants = [v for v in GOAL_VARIANTS if any(r["variant"] == v for r in rows)]
+    if "own" not in variants:
+        return [], {}
+    t = _paired(rows, variants, "time_censored_s")
+    seeds = sorted(t["own"])
+    lines = [f"### Goal reaching, {setting} obstacle density "
+             f"({rows[0]['density'] if rows else '?'}), {len(seeds)} environments, 1 goal each", "",
+             f"Time to goal censored at {timeout_s:.0f} s for failures. Medians [95% bootstrap CI over environments].", "",
+             "| variant | success | time to goal [s] | paired diff vs own [s] | gain vs own | path [m] | replans | "
+             "recoveries | collisions (total) | bytes (median) |", "|---|---|---|---|---|---|---|---|---|---|"]
+    summary = {}
+    sel = {v: [r for r in rows if r["variant"] == v and r["seed"] in t["own"]] for v in variants}
+    own_med = float(np.median([t["own"][s] for s in seeds])) if seeds else math.nan
+    for v in variants:
+        vals = [t[v][s] for s in seeds]
+        diff = [t[v][s] - t["own"][s] for s in seeds]
+        med = float(np.median(vals)) if vals else math.nan
+        gain = 1.0 - med / own_med if own_med > 0 else math.nan
+        rs = sel[v]
+        succ = sum(r["success"] for r in rs)
+        summary[v] = {"n": len(rs), "success": succ, "median_time_s": med, "gain_vs_own": gain,
+                      "collisions": sum(r["collisions"] for r in rs),
+                      "bytes_median": float(np.median([r["bytes"] for r in rs])) if rs else math.nan,
+                      "median_diff_s": median_ci(diff)[0]}
+        lines.append(f"| {v} | {succ}/{len(rs)} | {_fmt(median_ci(vals))} | {_fmt(median_ci(diff))} | "
+                     f"{100 * gain:+.1f}% | {_fmt(median_ci([r['path_m'] for r in rs]))} | "
+                     f"{_fmt(median_ci([r['replans'] for r in rs]), 0)} | {_fmt(mean_ci([r['recoveries'] for r in rs]), 2)} (mean) | "
+                     f"{summary[v]['collisions']} | {summary[v]['bytes_median']:.0f} |")
+    crossing = [r["crossing_cells"] > 0 for r in sel["own"]]
+    lines += ["", f"Goals whose straight line from robot 1 crosses obstacles robot 2 saw: "
+              f"{sum(crossing)}/{len(crossing)}.", ""]
+    return lines + _goal_targets(summary), summary
+
+
+def _goal_targets(s: dict) -> list[str]:
+    if "map_share" not in s or "default" not in s:
+        return []
+    ceiling, gain = s["map_share"]["gain_vs_own"], s["default"]["gain_vs_own"]
+    rec = gain / ceiling if ceiling > 0 else math.nan
+    d, o, m = s["default"], s["own"], s["map_share"]
+    checks = [
+        (f"ceiling: map_share gains {100 * ceiling:+.1f}% in median time over own", None),
+        (f"default recovers >= 50% of map_share's gain: {100 * rec:.0f}%", rec >= 0.5 if math.isfinite(rec) else False),
+        (f"no more collisions than own: {d['collisions']} vs {o['collisions']}", d["collisions"] <= o["collisions"]),
+        (f"no lower success rate than own: {d['success']}/{d['n']} vs {o['success']}/{o['n']}",
+         d["success"] / max(d["n"], 1) >= o["success"] / max(o["n"], 1)),
+        (f"<= 1/20 of map sharing's bytes: {d['bytes_median']:.0f} vs {m['bytes_median']:.0f} "
+         f"({d['bytes_median'] / max(m['bytes_median'], 1):.4f})", d["bytes_median"] <= m["bytes_median"] / 20),
+    ]
+    if ceiling >= 0.2:
+        checks.append((f"map_share gains >= 20% here, so default must gain >= 12.4%: {100 * gain:+.1f}%", gain >= 0.124))
+    out = ["Targets:"]
+    for text, ok in checks:
+        out.append(f"- {text}" + ("" if ok is None else (" -- **met**" if ok else " -- **missed**")))
+    return out + [""]
+
+
+def explore_section(rows: list[dict]) -> tuple[list[str], dict]:
+    rows = [r for r in rows if r["experiment"] == "explore"]
+    variants = [v for v in EXPLORE_VARIANTS if any(r["variant"] == v for r in rows)]
+    if "nearest_frontier" not in variants:
+        return [], {}
+    limit = rows[0]["time_limit_s"]
+    goal = rows[0]["coverage_goal"]
+    for r in rows:
+        t = r["time_to_goal_s"]
+        r["t_goal_censored"] = t if t is not None else limit
+    t = _paired(rows, variants, "t_goal_censored")
+    seeds = sorted(t["nearest_frontier"])
+    base = float(np.median([t["nearest_frontier"][s] for s in seeds])) if seeds else math.nan
+    lines = [f"### Team exploration, 2 robots, {len(seeds)} environments", "",
+             f"Time to {100 * goal:.0f}% team coverage of the traversable area, censored at the "
+             f"{limit:.0f} s limit. Medians [95% bootstrap CI over environments].", "",
+             f"| variant | reached {100 * goal:.0f}% | time to {100 * goal:.0f}% [s] | paired diff vs nearest [s] | "
+             "gain vs nearest | coverage at 60 s | frontiers reached | collisions | bytes (median) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    summary = {}
+    for v in variants:
+        rs = [r for r in rows if r["variant"] == v and r["seed"] in t["nearest_frontier"]]
+        vals = [t[v][s] for s in seeds]
+        diff = [t[v][s] - t["nearest_frontier"][s] for s in seeds]
+        med = float(np.median(vals)) if vals else math.nan
+        gain = 1.0 - med / base if base > 0 else math.nan
+        cov60 = [_coverage_at(r, 60.0) for r in rs]
+        summary[v] = {"n": len(rs), "reached": sum(r["time_to_goal_s"] is not None for r in rs),
+                      "median_time_s": med, "gain_vs_nearest": gain,
+                      "bytes_median": float(np.median([r["bytes"] for r in rs])) if rs else math.nan}
+        lines.append(f"| {v} | {summary[v]['reached']}/{len(rs)} | {_fmt(median_ci(vals))} | {_fmt(median_ci(diff))} | "
+                     f"{100 * gain:+.1f}% | {_fmt(median_ci(cov60), 3)} | "
+                     f"{_fmt(median_ci([sum(r['frontiers_reached']) for r in rs]), 0)} | "
+                     f"{sum(r['collisions'] for r in rs)} | {summary[v]['bytes_median']:.0f} |")
+    lines.append("")
+    if "predicted" in summary:
+        g = summary["predicted"]["gain_vs_nearest"]
+        ms = summary.get("map_share", {}).get("gain_vs_nearest", math.nan)
+        rec = g / ms if ms and ms > 0 else math.nan
+        # 15%, or half of map sharing's gain when that is smaller; never a loss
+        need = max(0.0, min(0.15, 0.5 * ms)) if math.isfinite(ms) else 0.15
+        ok = g >= need and g > 0.0
+        lines += ["Target: prediction-scored frontiers reach the coverage goal >= 15% sooner than nearest "
+                  f"frontier (or recover >= 50% of map sharing's gain if that is smaller; here >= {100 * need:.1f}%): "
+                  f"gain {100 * g:+.1f}%, map sharing {100 * ms:+.1f}%" +
+                  (f", recovered {100 * rec:.0f}%" if math.isfinite(rec) else "") +
+                  (" -- **met**" if ok else " -- **missed**"), ""]
+    return lines, summary
+
+
+def _coverage_at(r: dict, t_s: float) -> float:
+    """Coverage at t_s (the last value holds after a run stopped at the coverage goal)."""
+    times, cov = r["times_s"], r["coverage"]
+    if not times:
+        return math.nan
+    k = int(np.searchsorted(times, t_s, side="right")) - 1
+    return float(cov[max(k, 0)]) if times[-1] >= t_s or r["end"] == "coverage_goal" else math.nan
+
+
+def _plots(out: Path, rows: list[dict]) -> list[str]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    files = []
+    ex = [r for r in rows if r["experiment"] == "explore"]
+    if ex:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        grid = np.arange(0, ex[0]["time_limit_s"] + 1, 2.0)
+        for v in EXPLORE_VARIANTS:
+            curves = np.array([[_coverage_at(r, t) for t in grid] for r in ex if r["variant"] == v])
+            if len(curves):
+                ax.plot(grid, np.nanmedian(curves, axis=0), label=f"{v} (median, n={len(curves)})")
+                ax.fill_between(grid, np.nanpercentile(curves, 25, axis=0), np.nanpercentile(curves, 75, axis=0),
+                                alpha=0.2)
+        ax.axhline(ex[0]["coverage_goal"], color="grey", lw=0.8, ls="--")
+        ax.set(xlabel="sim time [s]", ylabel="team coverage of traversable area", title="Team exploration (IQR bands)")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / "coverage_over_time.png", dpi=110)
+        plt.close(fig)
+        files.append("coverage_over_time.png")
+    for setting in sorted({r["setting"] for r in rows if r["experiment"] == "goals"}):
+        gr = [r for r in rows if r["experiment"] == "goals" and r["setting"] == setting]
+        vs = [v for v in GOAL_VARIANTS if any(r["variant"] == v for r in gr)]
+        fig, ax = plt.subplots(figsize=(7, 4))
+        ax.boxplot([[r["time_censored_s"] for r in gr if r["variant"] == v] for v in vs], tick_labels=vs)
+        ax.set(ylabel="time to goal [s] (failures at the limit)", title=f"Goal reaching, {setting} density")
+        fig.tight_layout()
+        name = f"time_to_goal_{setting}.png"
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        files.append(name)
+    return files
+
+
+def write_report(out: Path, args: dict) -> None:
+    out = Path(out)
+    rows, errors = load_rows(out)
+    goals = [r for r in rows if r["experiment"] == "goals"]
+    explore = [r for r in rows if r["experiment"] == "explore"]
+    (out / "goals.json").write_text(json.dumps(goals, indent=1))
+    (out / "explore.json").write_text(json.dumps(explore, indent=1))
+    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                if ln.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() else ""
+    lines = ["# Navigation and exploration with predicted maps", "",
+             "Generated by `ctramp-nav-eval` (ros2_ws/src/ctramp_evaluation); per-run rows in goals.json and "
+             f"explore.json. CPU: {cpu}. Arguments: `{json.dumps({k: str(v) for k, v in args.items()})}`.", ""]
+    summaries = {}
+    for setting in ("default", "dense"):
+        sec, summ = goal_section(goals, setting, float(args.get("goal_timeout", 40.0)))
+        lines += sec
+        summaries[f"goals_{setting}"] = summ
+    sec, summ = explore_section(explore)
+    lines += sec
+    summaries["explore"] = summ
+    files = _plots(out, rows)
+    lines += ["Plots: " + ", ".join(f"[{f}]({f})" for f in files), ""]
+    if errors:
+        lines += ["Runs that failed:", ""] + [f"- {e}" for e in errors] + [""]
+    (out / "summary.json").write_text(json.dumps(summaries, indent=1, default=float))
+    (out / "report.md").write_text("\n".join(lines) + "\n")

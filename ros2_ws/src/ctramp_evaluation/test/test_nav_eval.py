@@ -1,0 +1,49 @@
+"""ctramp-nav-eval on one tiny unseen environment: both experiments run, rows and report are written."""
+import json
+from dataclasses import replace
+
+import pytest
+
+from ctramp_evaluation import cli
+from ctramp_evaluation.goal_reaching import GoalConfig, run_goal_env
+from ctramp_evaluation.report import median_ci, write_report
+from ctramp_evaluation.team_exploration import ExploreConfig, run_explore, time_to_coverage
+
+SEED = 1_000_003
+
+
+def test_median_ci_and_time_to_coverage():
+    m, lo, hi, n = median_ci([1.0, 2.0, 3.0, float("nan"), 10.0])
+    assert (m, n) == (2.5, 4) and lo <= m <= hi
+    assert time_to_coverage([0, 2, 4], [0.1, 0.5, 0.9], 0.8) == 4
+    assert time_to_coverage([0, 2], [0.1, 0.5], 0.8) != time_to_coverage([0, 2], [0.1, 0.5], 0.8)  # NaN
+
+
+@pytest.mark.slow
+def test_tiny_environment_end_to_end(tmp_path):
+    goal_rows = run_goal_env(SEED, GoalConfig(phase_a_s=12.0, goal_timeout_s=3.0, goal_min_dist_m=3.0,
+                                              variants=("own", "map_share")))
+    assert goal_rows, "no goal qualified"
+    own, share = goal_rows
+    assert own["variant"] == "own" and own["bytes"] == 0 and share["bytes"] > 100_000
+    assert own["goal_xy"] == share["goal_xy"]
+    for r in goal_rows:
+        assert set(r) >= {"time_censored_s", "path_m", "replans", "recoveries", "collisions", "success"}
+    cfg = ExploreConfig(time_limit_s=4.0, sample_period_s=1.0)
+    ex = run_explore(SEED, "nearest_frontier", cfg)
+    assert ex["coverage"][-1] > ex["coverage"][0] > 0.0  # the team's coverage grows
+    for r in goal_rows + [ex]:
+        r["setting"] = "default"
+    with (tmp_path / "runs.jsonl").open("w") as fh:
+        fh.write(json.dumps({"key": "goals/default/x", "wall_s": 1.0, "error": "", "rows": goal_rows}) + "\n")
+        fh.write(json.dumps({"key": "explore/default/x", "wall_s": 1.0, "error": "", "rows": [ex]}) + "\n")
+    write_report(tmp_path, {"goal_timeout": 3.0})
+    report = (tmp_path / "report.md").read_text()
+    assert "Goal reaching, default" in report and "Team exploration" in report
+    assert (tmp_path / "coverage_over_time.png").stat().st_size > 0
+    assert len(json.loads((tmp_path / "goals.json").read_text())) == 2
+
+
+def test_cli_rejects_training_seeds():
+    with pytest.raises(SystemExit):
+        cli.parse_args(["--seed0", "5"])
