@@ -40,7 +40,8 @@ def test_run_dir_of_another_preset(tmp_path: Path) -> None:
     tiny, cpu = tiny_preset(32), load_preset("cpu")
     models = tmp_path / "models"
     models.mkdir()
-    (models / "ctramp.json").write_text(json.dumps({"kind": "ctramp", "config": {"trajectory": tiny.to_dict()["trajectory"]}}))
+    meta = {"kind": "ctramp", "config": {"trajectory": tiny.to_dict()["trajectory"]}}
+    (models / "ctramp.json").write_text(json.dumps(meta))
     check_run_dir(tmp_path, ("vae_cl",), tiny, resume=False)
     with pytest.raises(RunInputError, match="another preset"):
         check_run_dir(tmp_path, ("vae_cl",), cpu, resume=False)

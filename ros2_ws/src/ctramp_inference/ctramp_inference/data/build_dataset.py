@@ -169,7 +169,8 @@ def write_manifest(out: Path, journal: Journal, cfg: SampleConfig, size_m: float
     manifest = dict(
         format_version=FORMAT_VERSION, generator_version=",".join(sorted(versions)) or "unknown",
         builder_version=BUILDER_VERSION, map_cells=cfg.cells, size_m=size, resolution_m=size / cfg.cells,
-        splits=splits, split_rule=rule or {}, rotations=list(cfg.rotations), masking=cfg.masking, traj_points=cfg.traj_points,
+        splits=splits, split_rule=rule or {}, rotations=list(cfg.rotations), masking=cfg.masking,
+        traj_points=cfg.traj_points,
         sample_config=asdict(cfg), skipped=[dict(bag=k, reason=v) for k, v in sorted(journal.skipped.items())],
         build_wall_s=round(wall_s, 2))
     tmp = out / "manifest.json.tmp"
