@@ -28,17 +28,19 @@ from ctramp_common.node_runtime import run_node
 from ctramp_common.qos import CLOCK_QOS, MAP_QOS, STATUS_QOS, TRAJECTORY_QOS
 from ctramp_msgs.msg import HeightMap, Trajectory
 
-CELLS, SIZE_M = 128, 30.0
+SIZE_M = 30.0
 
 
-def demo_world(seed: int = 0) -> np.ndarray:
-    """(CELLS, CELLS) heights [m]: smooth ground plus a few 0.7 m blocks."""
+def demo_world(cells: int = 128, seed: int = 0) -> np.ndarray:
+    """(cells, cells) heights [m]: smooth ground plus a few 0.7 m blocks."""
     rng = np.random.default_rng(seed)
-    yy, xx = np.mgrid[0:CELLS, 0:CELLS] / CELLS
+    yy, xx = np.mgrid[0:cells, 0:cells] / cells
     ground = 0.15 + 0.1 * np.sin(6 * xx + rng.uniform(0, 6)) * np.cos(5 * yy + rng.uniform(0, 6))
+    block = max(2, cells // 16)
     for _ in range(8):
-        i, j = rng.integers(8, CELLS - 16, size=2)
-        ground[j:j + int(rng.integers(4, 12)), i:i + int(rng.integers(4, 12))] += 0.7
+        i, j = rng.integers(block, cells - 2 * block, size=2)
+        ground[j:j + int(rng.integers(block // 2, block * 3 // 2 + 1)),
+               i:i + int(rng.integers(block // 2, block * 3 // 2 + 1))] += 0.7
     return ground.astype(np.float32)
 
 
@@ -51,9 +53,10 @@ def robot_path(k: int, t: float) -> np.ndarray:
 
 class DemoPublisher(Node):
     def __init__(self, robots: int = 2, rate_hz: float = 2.0, no_map_for: tuple[str, ...] = (),
-                 **kwargs) -> None:
+                 cells: int = 128, clock_hz: float = 10.0, **kwargs) -> None:
         super().__init__("viewer_demo_publisher", **kwargs)
-        self.world = demo_world()
+        self.cells = cells
+        self.world = demo_world(cells)
         self.robots = [f"robot{k}" for k in range(1, robots + 1)]
         self.no_map_for = set(no_map_for)
         self.t0 = time.monotonic()
@@ -65,15 +68,16 @@ class DemoPublisher(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/relay/diagnostics", 10)
         self.published = 0
         self.create_timer(1.0 / rate_hz, self.tick)
-        self.create_timer(0.1, lambda: self.clock_pub.publish(ClockMsg(clock=s_to_stamp(self.sim_s()))))
+        self.create_timer(1.0 / clock_hz, lambda: self.clock_pub.publish(ClockMsg(clock=s_to_stamp(self.sim_s()))))
 
     def sim_s(self) -> float:
         return time.monotonic() - self.t0
 
     def tick(self) -> None:
         t = self.sim_s()
-        res = SIZE_M / CELLS
-        yy, xx = (np.mgrid[0:CELLS, 0:CELLS] + 0.5) * res
+        cells = self.cells
+        res = SIZE_M / cells
+        yy, xx = (np.mgrid[0:cells, 0:cells] + 0.5) * res
         poses = {}
         for k, r in enumerate(self.robots):
             path = robot_path(k, 4.0 * t)
@@ -87,7 +91,7 @@ class DemoPublisher(Node):
                                                                 "state": "active"})))
             if r in self.no_map_for:
                 continue
-            seen = np.zeros((CELLS, CELLS), bool)
+            seen = np.zeros((cells, cells), bool)
             for x, y in path[::4]:
                 seen |= (xx - x) ** 2 + (yy - y) ** 2 < 16.0
             elevation = np.where(seen, self.world, np.nan).astype(np.float32)
@@ -95,7 +99,8 @@ class DemoPublisher(Node):
             predicted = np.where(seen | ring, self.world, np.nan).astype(np.float32)
             confidence = np.where(seen, 1.0, np.where(ring, 0.5, 0.0)).astype(np.float32)
             stamp = time.time()  # wall clock: lets a page measure publish -> display latency
-            pubs["elevation_map"].publish(heightmap_to_msg(elevation, res, stamp))
+            pubs["elevation_map"].publish(heightmap_to_msg(elevation, res, stamp,
+                                                           variance=np.where(seen, 0.01, np.nan).astype(np.float32)))
             pubs["predicted_heightmap"].publish(heightmap_to_msg(predicted, res, stamp, confidence=confidence))
             obstacles = np.where(seen, np.where(self.world > 0.6, 100, 0), -1).astype(np.int8)
             pubs["obstacles"].publish(occupancy_grid_msg(obstacles, res, stamp))
@@ -123,8 +128,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--robots", type=int, default=2)
     ap.add_argument("--rate", type=float, default=2.0, help="map updates per second")
     ap.add_argument("--no-map-for", nargs="*", default=[], help="robots that publish no map at all")
+    ap.add_argument("--cells", type=int, default=128, help="cells per map edge (the stack's maps: 256)")
+    ap.add_argument("--clock-hz", type=float, default=10.0, help="/clock rate (the sim: 50 Hz)")
     args, ros_args = ap.parse_known_args(argv)
-    return run_node(lambda: DemoPublisher(args.robots, args.rate, tuple(args.no_map_for)),
+    return run_node(lambda: DemoPublisher(args.robots, args.rate, tuple(args.no_map_for), args.cells,
+                                                  args.clock_hz),
                     "viewer-demo-publisher", ["demo", *ros_args])
 
 

@@ -16,6 +16,7 @@ import numpy as np
 
 HEIGHT_MAX_M = 1.0
 _LUT_BGR = cv2.applyColorMap(np.arange(256, dtype=np.uint8).reshape(1, 256), cv2.COLORMAP_VIRIDIS)[0]
+_LUT_BGRA = np.concatenate([_LUT_BGR, np.full((256, 1), 255, np.uint8)], axis=1)  # (256, 4)
 OBSTACLE_RGBA = {"obstacle": (200, 40, 40, 255), "free": (225, 225, 225, 255)}
 
 
@@ -51,25 +52,37 @@ def working_map(elevation: np.ndarray | None, predicted: np.ndarray | None = Non
     return WorkingMap(height, confidence, observed)
 
 
-def height_rgba(height: np.ndarray, confidence: np.ndarray | None = None,
+def height_bgra(height: np.ndarray, confidence: np.ndarray | None = None,
                 height_max_m: float = HEIGHT_MAX_M) -> np.ndarray:
-    """(H, W) heights [m] (NaN unknown) -> (H, W, 4) uint8 RGBA, already flipped for display.
+    """(H, W) heights [m] (NaN unknown) -> (H, W, 4) uint8 BGRA (OpenCV order), flipped for display.
 
     ``confidence`` (same shape, 0..1) sets the alpha of every known cell; without it known
-    cells are opaque.
+    cells are opaque. One LUT gather per cell: this runs for every image the page gets.
     """
-    height = np.asarray(height, np.float32)
-    known = np.isfinite(height)
-    level = np.clip(np.nan_to_num(height, nan=0.0) / height_max_m, 0.0, 1.0)
-    idx = np.round(level * 255.0).astype(np.uint8)
-    out = np.zeros(height.shape + (4,), np.uint8)
-    out[..., :3] = _LUT_BGR[idx][..., ::-1]
+    level = np.asarray(height, np.float32)[::-1] * np.float32(255.0 / height_max_m) + np.float32(0.5)
+    known = np.isfinite(level)
+    np.clip(level, 0.0, 255.0, out=level)
+    np.nan_to_num(level, copy=False)
+    out = _LUT_BGRA[level.astype(np.uint8)]
     if confidence is None:
-        alpha = known.astype(np.float32)
+        out[..., 3] *= known
     else:
-        alpha = np.where(known, np.clip(np.nan_to_num(confidence, nan=0.0), 0.0, 1.0), 0.0)
-    out[..., 3] = np.round(alpha * 255.0).astype(np.uint8)
-    return np.ascontiguousarray(out[::-1])
+        alpha = np.asarray(confidence, np.float32)[::-1] * np.float32(255.0) + np.float32(0.5)
+        np.clip(alpha, 0.0, 255.0, out=alpha)
+        np.nan_to_num(alpha, copy=False)
+        out[..., 3] = alpha.astype(np.uint8) * known
+    return out
+
+
+def height_rgba(height: np.ndarray, confidence: np.ndarray | None = None,
+                height_max_m: float = HEIGHT_MAX_M) -> np.ndarray:
+    """As height_bgra, in RGBA order."""
+    return cv2.cvtColor(height_bgra(height, confidence, height_max_m), cv2.COLOR_BGRA2RGBA)
+
+
+def height_png(height: np.ndarray, confidence: np.ndarray | None = None) -> bytes:
+    """A heightmap layer as the PNG the page shows."""
+    return _encode_bgra(height_bgra(height, confidence))
 
 
 def obstacle_rgba(grid: np.ndarray) -> np.ndarray:
@@ -81,13 +94,16 @@ def obstacle_rgba(grid: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(out[::-1])
 
 
-def encode_png(rgba: np.ndarray) -> bytes:
-    """RGBA uint8 image -> PNG bytes (fast compression: the page is on localhost)."""
-    bgra = cv2.cvtColor(np.ascontiguousarray(rgba), cv2.COLOR_RGBA2BGRA)
-    ok, buf = cv2.imencode(".png", bgra, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+def _encode_bgra(bgra: np.ndarray) -> bytes:
+    ok, buf = cv2.imencode(".png", bgra, [cv2.IMWRITE_PNG_COMPRESSION, 1])  # fast: the page is local
     if not ok:
         raise RuntimeError("PNG encoding failed")
     return buf.tobytes()
+
+
+def encode_png(rgba: np.ndarray) -> bytes:
+    """RGBA uint8 image -> PNG bytes."""
+    return _encode_bgra(cv2.cvtColor(np.ascontiguousarray(rgba), cv2.COLOR_RGBA2BGRA))
 
 
 def png_data_url(png: bytes) -> str:

@@ -66,8 +66,8 @@ class LiveHub:
     def notify(self, _robot: str | None = None) -> None:
         """Thread-safe: called from the ROS thread on every state change."""
         loop, wake = self.loop, self.wake
-        if loop is not None and wake is not None and not loop.is_closed():
-            loop.call_soon_threadsafe(wake.set)
+        if loop is not None and wake is not None and not wake.is_set() and not loop.is_closed():
+            loop.call_soon_threadsafe(wake.set)  # one loop wake-up per burst of changes
 
     async def run(self) -> None:
         self.loop, self.wake = asyncio.get_running_loop(), asyncio.Event()
@@ -272,8 +272,10 @@ class WebServer:
             self.sock.close()
             raise ValueError(f"cannot serve on {host}:{port}: {exc.strerror or exc}") from None
         self.host, self.port = host, int(self.sock.getsockname()[1])
+        # no per-message deflate: the frames are mostly base64 PNG, which it cannot shrink
         self.server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws="websockets-sansio",
-                                                    lifespan="on", access_log=False))
+                                                    ws_per_message_deflate=False, lifespan="on",
+                                                    access_log=False))
         self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.sock]},
                                        name="ctramp-viewer-web", daemon=True)
 

@@ -25,6 +25,7 @@ from ctramp_viewer.relay_links import LinkInfo
 LAYERS = ("working", "observed", "predicted", "obstacles")
 LAYER_LABELS = {"working": "working map (observed + predicted)", "observed": "map (observed)",
                 "predicted": "predicted map", "obstacles": "obstacle layer"}
+STAMP_RESET_S = 5.0
 _LAYER_INPUTS = {"elevation": ("working", "observed"), "prediction": ("working", "predicted"),
                  "obstacles": ("obstacles",)}
 
@@ -185,10 +186,14 @@ class ViewerState:
         self._changed(robot)
         return True
 
-    def set_clock(self, sim_s: float, wall_s: float | None = None) -> None:
+    def set_clock(self, sim_s: float, wall_s: float | None = None, from_stamps: bool = False) -> None:
+        """A /clock reading, or (from_stamps) a message stamp: then only a newer one moves the
+        clock, and one more than STAMP_RESET_S older restarts it (a new run, a bag replayed)."""
         wall_s = time.monotonic() if wall_s is None else wall_s
         with self.lock:
             if self.sim_time_s is not None and sim_s < self.sim_time_s:
+                if from_stamps and sim_s > self.sim_time_s - STAMP_RESET_S:
+                    return  # another robot's slightly older stamp
                 self.clock_samples.clear()
             self.sim_time_s = sim_s
             if not self.clock_samples or wall_s - self.clock_samples[-1][0] >= 0.25:
@@ -208,7 +213,7 @@ class ViewerState:
         if len(self.clock_samples) < 2:
             return None
         (w0, s0), (w1, s1) = self.clock_samples[0], self.clock_samples[-1]
-        return (s1 - s0) / (w1 - w0) if w1 - w0 > 0.5 else None
+        return (s1 - s0) / (w1 - w0) if w1 - w0 > 2.0 else None
 
     def layer_version(self, robot: str, layer: str) -> int:
         with self.lock:
@@ -234,12 +239,12 @@ class ViewerState:
         if layer == "obstacles":
             png = render.encode_png(render.obstacle_rgba(obstacles)) if obstacles is not None else None
         elif layer == "observed":
-            png = render.encode_png(render.height_rgba(elevation)) if elevation is not None else None
+            png = render.height_png(elevation) if elevation is not None else None
         elif layer == "predicted":
-            png = render.encode_png(render.height_rgba(pred, conf)) if pred is not None else None
+            png = render.height_png(pred, conf) if pred is not None else None
         else:
             wm = render.working_map(elevation, pred, conf)
-            png = render.encode_png(render.height_rgba(wm.height, wm.confidence)) if wm is not None else None
+            png = render.height_png(wm.height, wm.confidence) if wm is not None else None
         with self.lock:
             self._image_cache[(robot, layer)] = (version, png)
         return version, png, stamp

@@ -18,6 +18,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import OccupancyGrid, Path
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import QoSRequestedIncompatibleQoSInfo, SubscriptionEventCallbacks
+from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -37,8 +39,21 @@ _PARAMS: dict[str, tuple[Any, str]] = {
                                                "/<id>/elevation_map, predicted_heightmap or trajectory found"),
     "discovery_period_s": (1.0, "[s] graph search for new robots (when robot_ids is unset)"),
     "diagnostics_topic": ("/relay/diagnostics", "relay link figures (diagnostic_msgs/DiagnosticArray)"),
+    "clock_topic": ("", "rosgraph_msgs/Clock for sim time and RTF; '' = from the stamps of maps and "
+                        "trajectories (the sim's 50 Hz /clock would cost the viewer ~3x the CPU)"),
     "max_path_points": (1000, "trajectories and plans are thinned to this many points for the page"),
 }
+
+
+def _incompatible_qos(event: QoSRequestedIncompatibleQoSInfo) -> None:
+    get_logger("viewer").warning(f"a publisher offers incompatible QoS ({event.last_policy_kind}); "
+                                 "its messages are not received", throttle_duration_sec=10.0)
+
+
+# One event handler per subscription (incompatible QoS) instead of rclpy's default two: every
+# handler is an entity that each executor wake-up walks through, and the viewer must stay cheap.
+_QUIET = {"event_callbacks": SubscriptionEventCallbacks(incompatible_qos=_incompatible_qos,
+                                                        use_default_callbacks=False)}
 
 
 def _path_xy(msg: Path) -> np.ndarray:
@@ -55,9 +70,11 @@ class ViewerNode(Node):
         self.state = state if state is not None else ViewerState()
         self.state.max_path_points = int(p["max_path_points"])
         self.subscribed: set[str] = set()
-        self.create_subscription(ClockMsg, "/clock", lambda m: self.state.set_clock(stamp_to_s(m.clock)),
-                                 CLOCK_QOS)
-        self.create_subscription(DiagnosticArray, p["diagnostics_topic"], self._on_diagnostics, 10)
+        self.stamps_are_clock = not p["clock_topic"]
+        if p["clock_topic"]:
+            self.create_subscription(ClockMsg, p["clock_topic"],
+                                     lambda m: self.state.set_clock(stamp_to_s(m.clock)), CLOCK_QOS, **_QUIET)
+        self.create_subscription(DiagnosticArray, p["diagnostics_topic"], self._on_diagnostics, 10, **_QUIET)
         for rid in p["robot_ids"] or []:
             self.add_robot(rid)
         if not p["robot_ids"]:
@@ -89,6 +106,13 @@ class ViewerNode(Node):
         def on_map(msg: HeightMap) -> None:
             hm = heightmap_from_msg(msg)
             st.set_elevation(rid, hm.elevation, hm.resolution_m, hm.origin_xy_m, hm.stamp_s)
+            if self.stamps_are_clock:
+                st.set_clock(hm.stamp_s, from_stamps=True)
+
+        def on_trajectory(msg: Trajectory) -> None:
+            st.set_trajectory(rid, trajectory_from_msg(msg)[1])
+            if self.stamps_are_clock and len(msg.stamps):
+                st.set_clock(stamp_to_s(msg.header.stamp), from_stamps=True)
 
         def on_prediction(msg: HeightMap) -> None:
             hm = heightmap_from_msg(msg)
@@ -101,12 +125,12 @@ class ViewerNode(Node):
              MAP_QOS),
             (OccupancyGrid, "working_obstacles",
              lambda m: st.set_obstacles(rid, occupancy_grid_to_array(m), "working"), MAP_QOS),
-            (Trajectory, "trajectory", lambda m: st.set_trajectory(rid, trajectory_from_msg(m)[1]), TRAJECTORY_QOS),
+            (Trajectory, "trajectory", on_trajectory, TRAJECTORY_QOS),
             (Path, "plan", lambda m: st.set_plan(rid, _path_xy(m)), MAP_QOS),
             (String, "goal_status", lambda m: st.set_goal_status(rid, m.data), STATUS_QOS),
         ]
         for msg_type, topic, fn, qos in subs:
-            self.create_subscription(msg_type, f"/{rid}/{topic}", self._guarded(f"/{rid}/{topic}", fn), qos)
+            self.create_subscription(msg_type, f"/{rid}/{topic}", self._guarded(f"/{rid}/{topic}", fn), qos, **_QUIET)
         self.get_logger().info(f"showing {rid}")
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
