@@ -68,13 +68,14 @@ def run_retrieval(args: argparse.Namespace) -> int:
                   flush=True)
             build_pool(args.data, n_maps=args.pool_size)
         pool = load_pool(args.data, cells=_model_cells(args.model_dir), pool_size=args.pool_size)
-        engine = RetrievalEngine(args.model_dir, pool)
+        engine = RetrievalEngine(args.model_dir, pool, cache_dir=args.data)
         server = WebServer(create_app(engine=engine, default_k=args.k), args.host, args.port)
     except (PoolError, ModelLoadError, ValueError, OSError) as exc:
         print(f"[ctramp-viewer] error: {exc}", file=sys.stderr, flush=True)
         return CONFIG_ERROR_EXIT
     server.start()
-    print(f"[ctramp-viewer] retrieval page on {server.url} ({pool.description}; map embeddings in "
+    how = "read from the cache" if engine.embeddings_cached else "computed"
+    print(f"[ctramp-viewer] retrieval page on {server.url} ({pool.description}; map embeddings {how} in "
           f"{engine.embed_seconds:.1f} s; methods {', '.join(engine.predictors)})", flush=True)
     try:
         _wait_for_signal()

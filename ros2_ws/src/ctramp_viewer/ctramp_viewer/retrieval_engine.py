@@ -10,6 +10,7 @@ Strokes arrive in map metres, checked by ctramp_viewer.stroke.validate_stroke.
 """
 from __future__ import annotations
 
+import hashlib
 import threading
 import time
 from dataclasses import dataclass
@@ -36,7 +37,9 @@ class Retrieved:
 
 class RetrievalEngine:
     def __init__(self, model_dir: str | Path, pool: MapPool, methods: tuple[str, ...] | None = None,
-                 num_threads: int = 2, batch_size: int = 64) -> None:
+                 num_threads: int = 2, batch_size: int = 64, cache_dir: str | Path | None = None) -> None:
+        """``cache_dir``: where the pool's map embeddings are kept between starts (keyed by the
+        model's and the pool's bytes); None = computed at every start."""
         from ctramp_inference.models.bundle import load_ctramp
         from ctramp_inference.models.ensemble import METHODS
         from ctramp_inference.predictor import MapPredictor, required_model_files
@@ -52,8 +55,29 @@ class RetrievalEngine:
         self.predictors = {m: MapPredictor.load(model_dir, m) for m in wanted
                            if all((Path(model_dir) / f).is_file() for f in required_model_files(m))}
         t0 = time.monotonic()
-        self.map_embeddings = self._embed_maps(batch_size)
+        self.map_embeddings, self.embeddings_cached = self._cached_embeddings(Path(model_dir), cache_dir, batch_size)
         self.embed_seconds = time.monotonic() - t0
+
+    def _cached_embeddings(self, model_dir: Path, cache_dir: str | Path | None,
+                           batch_size: int) -> tuple[torch.Tensor, bool]:
+        if cache_dir is None:
+            return self._embed_maps(batch_size), False
+        digest = hashlib.sha256((model_dir / "ctramp.safetensors").read_bytes())
+        digest.update(np.ascontiguousarray(self.pool.heights).tobytes())
+        path = Path(cache_dir) / f"ctramp_map_embeddings_{digest.hexdigest()[:16]}.npy"
+        if path.is_file():
+            try:
+                cached = torch.from_numpy(np.load(path))
+                if cached.shape[0] == len(self.pool):
+                    return cached, True
+            except (OSError, ValueError):
+                pass  # unreadable: computed again below
+        emb = self._embed_maps(batch_size)
+        try:
+            np.save(path, emb.numpy())
+        except OSError:
+            pass  # a read-only pool directory: no cache, same answers
+        return emb, False
 
     @torch.no_grad()
     def _embed_maps(self, batch_size: int) -> torch.Tensor:

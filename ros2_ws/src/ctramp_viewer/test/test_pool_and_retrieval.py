@@ -10,6 +10,8 @@ import pytest
 from ctramp_viewer.pool import PoolError, load_pool
 from ctramp_viewer.pool_builder import build_pool, free_region, visible_cells
 
+SHIPPED_MODELS = Path(__file__).resolve().parents[4] / "models"
+
 
 def test_visibility_shadows_cells_behind_an_obstacle() -> None:
     obstacle = np.zeros((64, 64), bool)
@@ -87,3 +89,15 @@ def test_page_answers(engine) -> None:
     whatif = engine.what_if_answer(1, stroke)
     assert [p["method"] for p in whatif["panels"]] == ["vae", "vae_cl", "vae_traj_raster"]
     assert engine.pool_map_png(0, with_trajectory=True)[:4] == b"\x89PNG"
+
+
+def test_map_embeddings_are_cached(pool_dir: Path, tmp_path: Path, engine) -> None:
+    from ctramp_viewer.retrieval_engine import RetrievalEngine
+
+    pool = engine.pool
+    first = RetrievalEngine(SHIPPED_MODELS, pool, methods=("vae",), num_threads=1, cache_dir=tmp_path)
+    again = RetrievalEngine(SHIPPED_MODELS, pool, methods=("vae",), num_threads=1, cache_dir=tmp_path)
+    assert not first.embeddings_cached and again.embeddings_cached
+    assert np.allclose(first.map_embeddings.numpy(), again.map_embeddings.numpy())
+    assert np.allclose(engine.map_embeddings.numpy(), again.map_embeddings.numpy(), atol=1e-5)
+    assert len(list(tmp_path.glob("ctramp_map_embeddings_*.npy"))) == 1
