@@ -5,6 +5,7 @@
     python run_stack.py --robots 3 --seed 1000007 --duration 120 --record runs/live.bag
     python run_stack.py --no-sim --robots 2   # real robots: drivers publish odom + points
     python run_stack.py --viewer              # plus the live web viewer on http://127.0.0.1:8080/
+    python run_stack.py --task explore --duration 300   # team exploration until 80% coverage or 300 s
 
 Processes: ctramp_sim (world, unless --no-sim), per robot: mapping, navigator and inference,
 the trajectory relay, and optionally the recorder and the web viewer (--viewer). Each child's output is prefixed with its
@@ -71,6 +72,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--resume", action="store_true",
                    help="continue the last run: mapping nodes restore its checkpoints (default: a fresh run)")
     p.add_argument("--status-period", type=float, default=2.0, help="status line period [s]")
+    p.add_argument("--task", choices=("patrol", "explore", "waypoints"), default="patrol",
+                   help="patrol (default): each robot drives sampled routes, a new one after each, for as "
+                        "long as the stack runs; explore: team frontier exploration until --coverage-goal or "
+                        "--duration; waypoints: one sampled route, then the robot parks")
+    p.add_argument("--coverage-goal", type=float, default=0.8,
+                   help="explore: stop when the team's coverage of the map reaches this fraction")
     p.add_argument("--viewer", type=int, nargs="?", const=8080, default=None, metavar="PORT",
                    help="also serve the live web viewer (ctramp-viewer) on PORT (default 8080)")
     p.add_argument("--viewer-host", default="127.0.0.1",
@@ -78,6 +85,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = p.parse_args(argv)
     if not 1 <= args.robots <= 6:
         p.error(f"--robots must be 1..6, got {args.robots}")
+    if not 0.0 < args.coverage_goal <= 1.0:
+        p.error(f"--coverage-goal must be in (0, 1], got {args.coverage_goal}")
     if args.comm_range <= 0:
         p.error(f"--comm-range must be > 0 m, got {args.comm_range}")
     if args.duration < 0:

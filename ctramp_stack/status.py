@@ -1,15 +1,22 @@
 """The live status line of run_stack.py: sim time, real-time factor, each robot's explored
-fraction, predictions made and the last information gain (thesis eq. 3.2, I = (P_N - H_N) / E_N)."""
+fraction, predictions made and the last information gain (thesis eq. 3.2, I = (P_N - H_N) / E_N),
+and the team's coverage (cells any robot observed, after the explorer's gap closing:
+ctramp_navigation.frontiers.explored_mask) with each robot's frontiers reached (task explore)."""
 from __future__ import annotations
 
 import time
+
+import json
 
 import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from ctramp_common.qos import STATUS_QOS
 from ctramp_msgs.msg import HeightMap
+from ctramp_navigation.frontiers import explored_mask
+from std_msgs.msg import String
 from rosgraph_msgs.msg import Clock
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -30,6 +37,9 @@ class StatusMonitor:
         self.total: dict[str, int] = {}
         self.predictions: dict[str, int] = {r: 0 for r in self.robots}
         self.info_gain: dict[str, float | None] = {r: None for r in self.robots}
+        self.known_masks: dict[str, np.ndarray] = {}
+        self.resolution_m = 0.0
+        self.goal_status: dict[str, dict] = {}
         if use_sim_time:
             self.node.create_subscription(Clock, "/clock", self._on_clock, 10)
         for r in self.robots:
@@ -37,6 +47,8 @@ class StatusMonitor:
                                           lambda m, r=r: self._on_map(r, m), LATCHED)
             self.node.create_subscription(HeightMap, f"/{r}/predicted_heightmap",
                                           lambda m, r=r: self._on_prediction(r, m), LATCHED)
+            self.node.create_subscription(String, f"/{r}/goal_status",
+                                          lambda m, r=r: self._on_goal_status(r, m), STATUS_QOS)
 
     def _on_clock(self, msg: Clock) -> None:
         self.sim_time_s = msg.clock.sec + msg.clock.nanosec * 1e-9
@@ -49,6 +61,33 @@ class StatusMonitor:
         data = np.frombuffer(msg.data, dtype=np.float32) if len(msg.data) else np.zeros(0, np.float32)
         self.known[robot] = int(np.count_nonzero(~np.isnan(data)))
         self.total[robot] = int(msg.width * msg.height)
+        if data.size == msg.width * msg.height:
+            self.known_masks[robot] = ~np.isnan(data).reshape(msg.height, msg.width)
+            self.resolution_m = float(msg.resolution)
+
+    def _on_goal_status(self, robot: str, msg: String) -> None:
+        try:
+            self.goal_status[robot] = json.loads(msg.data)
+        except ValueError:
+            pass
+
+    def team_coverage(self) -> float | None:
+        """Fraction of the map any robot has observed (gap-closed); None before the first map."""
+        masks = [m for m in self.known_masks.values() if m.shape == next(iter(self.known_masks.values())).shape]
+        if not masks or self.resolution_m <= 0:
+            return None
+        return float(explored_mask(np.logical_or.reduce(masks), self.resolution_m).mean())
+
+    def exploration_done(self, coverage_goal: float) -> str:
+        """Why a team exploration is over ('' while it goes on)."""
+        cov = self.team_coverage()
+        if cov is not None and cov >= coverage_goal:
+            return f"team coverage {100 * cov:.1f}% reached the goal of {100 * coverage_goal:.0f}%"
+        st = [self.goal_status.get(r, {}) for r in self.robots]
+        if all(g.get("state") == "finished" and g.get("reason") == "no_reachable_frontier" for g in st):
+            return "no reachable frontier left for any robot" + (
+                f" (team coverage {100 * cov:.1f}%)" if cov is not None else "")
+        return ""
 
     def _on_prediction(self, robot: str, msg: HeightMap) -> None:
         data = np.frombuffer(msg.data, dtype=np.float32)
@@ -73,11 +112,16 @@ class StatusMonitor:
         parts = [f"wall {wall_s:6.1f}s",
                  f"sim {self.sim_time_s:6.1f}s" if self.sim_time_s is not None else "sim   --  ",
                  f"RTF {rtf:4.2f}" if rtf is not None else "RTF  -- "]
+        cov = self.team_coverage()
+        if cov is not None:
+            parts.append(f"team coverage {100.0 * cov:4.1f}%")
         for r in self.robots:
             explored = (f"{100.0 * self.known[r] / self.total[r]:4.1f}%" if self.total.get(r) else "  -- ")
             ig = self.info_gain[r]
+            fr = self.goal_status.get(r, {}).get("frontiers_reached")
             parts.append(f"{r}: explored {explored} pred {self.predictions[r]}"
-                         + (f" IG {ig:+.3f}" if ig is not None else ""))
+                         + (f" IG {ig:+.3f}" if ig is not None else "")
+                         + (f" frontiers {fr}" if fr is not None else ""))
         return " | ".join(parts)
 
     def close(self) -> None:

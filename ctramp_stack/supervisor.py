@@ -123,7 +123,8 @@ def build_specs(args) -> list[ChildSpec]:
                                                   *ros_args(f"/{rid}", mapping, pf)], restartable=True))
         if not args.no_sim or getattr(args, "navigate", False):
             specs.append(ChildSpec(f"navigator.{rid}", [py, "-m", "ctramp_navigation.navigator_node", *ros_args(
-                f"/{rid}", {**common, "seed": args.seed * 10 + k}, pf)], restartable=True))
+                f"/{rid}", {**common, "seed": args.seed * 10 + k, "task": getattr(args, "task", "patrol")}, pf)],
+                restartable=True))
         if not args.no_inference:
             specs.append(ChildSpec(f"inference.{rid}", [py, "-m", "ctramp_inference.inference_node", *ros_args(
                 f"/{rid}", {**common, "model_dir": str(args.model_dir)}, pf)], restartable=True))
@@ -294,6 +295,11 @@ def run(args) -> int:
             if args.duration and now - t0 >= args.duration:
                 printer.line(f"[run_stack] --duration {args.duration:g} s reached")
                 break
+            if getattr(args, "task", "") == "explore":
+                done = monitor.exploration_done(args.coverage_goal)
+                if done:
+                    printer.line(f"[run_stack] exploration ended: {done}")
+                    break
     finally:
         printer.line("[run_stack] " + monitor.status_line(time.monotonic() - t0))
         printer.line("[run_stack] stopping")

@@ -39,6 +39,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--model-dir", default="models")
     p.add_argument("--settings", default="default,dense", help="goal-reaching settings: default,dense")
     p.add_argument("--dense-density", type=float, default=0.2, help="obstacle density of the dense setting")
+    p.add_argument("--dense-variants", default=",".join(GOAL_VARIANTS),
+                   help="goal-reaching variants run in the dense setting (comma list)")
     p.add_argument("--goal-timeout", type=float, default=GoalConfig.goal_timeout_s, help="[s] sim time per goal")
     p.add_argument("--explore-seconds", type=float, default=ExploreConfig.time_limit_s, help="[s] sim time limit")
     p.add_argument("--coverage-goal", type=float, default=ExploreConfig.coverage_goal)
@@ -52,17 +54,20 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 
 def _units(a: argparse.Namespace) -> list[tuple]:
-    """(key, kind, seed, setting, variant) in priority order: goals default, explore, goals dense."""
-    seeds = range(a.seed0, a.seed0 + a.envs)
+    """(key, kind, seed, setting, variant), seed by seed: goals default, explore, goals dense.
+
+    Seed-major order, so a run cut short still has paired environments in every experiment.
+    """
     settings = [s.strip() for s in a.settings.split(",") if s.strip()]
     goals = a.experiment in ("goals", "all")
     units = []
-    if goals and "default" in settings:
-        units += [(f"goals/default/{s}", "goals", s, "default", None) for s in seeds]
-    if a.experiment in ("explore", "all"):
-        units += [(f"explore/default/{s}/{v}", "explore", s, "default", v) for s in seeds for v in EXPLORE_VARIANTS]
-    if goals and "dense" in settings:
-        units += [(f"goals/dense/{s}", "goals", s, "dense", None) for s in seeds]
+    for s in range(a.seed0, a.seed0 + a.envs):
+        if goals and "default" in settings:
+            units.append((f"goals/default/{s}", "goals", s, "default", None))
+        if a.experiment in ("explore", "all"):
+            units += [(f"explore/default/{s}/{v}", "explore", s, "default", v) for v in EXPLORE_VARIANTS]
+        if goals and "dense" in settings:
+            units.append((f"goals/dense/{s}", "goals", s, "dense", None))
     return units
 
 
@@ -72,8 +77,10 @@ def _run_unit(args: tuple) -> tuple[str, list[dict], float, str]:
     try:
         density = a.dense_density if setting == "dense" else SimSettings.obstacle_density
         if kind == "goals":
+            variants = GOAL_VARIANTS if setting == "default" else tuple(
+                v for v in GOAL_VARIANTS if v in a.dense_variants.split(","))
             cfg = GoalConfig(settings=SimSettings(obstacle_density=density), goal_timeout_s=a.goal_timeout,
-                             model_dir=a.model_dir)
+                             model_dir=a.model_dir, variants=variants)
             rows = run_goal_env(seed, cfg)
         else:
             cfg = ExploreConfig(time_limit_s=a.explore_seconds, coverage_goal=a.coverage_goal, model_dir=a.model_dir)

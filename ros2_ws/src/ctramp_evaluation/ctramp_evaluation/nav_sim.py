@@ -30,6 +30,7 @@ from ctramp_sim.terrain import Terrain, TerrainConfig
 class SimSettings:
     obstacle_density: float = 0.12       # TerrainConfig default; the "dense" setting raises it
     lidar_rate_hz: float = 1.0           # datagen 2 Hz, live stack 10 Hz; 1 Hz = 1 m of driving per scan
+    lidar_horizontal_steps: int = 180    # 2 deg azimuth (live: 1 deg): half the ray casts on a shared CPU
     control_period_s: float = 0.1
     map_update_period_s: float = 1.0     # own map -> navigator, as the live mapping node (~1-2 Hz)
     prediction_period_s: float = 1.0     # prediction refresh (the live node predicts on map change)
@@ -41,7 +42,8 @@ class SimSettings:
         return TerrainConfig(obstacle_density=self.obstacle_density)
 
     def lidar(self, seed: int) -> LidarConfig:
-        return LidarConfig(rate_hz=self.lidar_rate_hz, num_threads=1, seed=int(seed) % (2 ** 31))
+        return LidarConfig(rate_hz=self.lidar_rate_hz, horizontal_steps=self.lidar_horizontal_steps,
+                           num_threads=1, seed=int(seed) % (2 ** 31))
 
 
 def make_environment(seed: int, settings: SimSettings) -> tuple[Terrain, np.ndarray]:

@@ -149,6 +149,10 @@ class Navigator:
         if self._obstacle is None:
             self._goal_t0 = t_s  # no map yet: wait, without running the goal's clock
             return 0.0, 0.0
+        invalid = self._goal_invalid()
+        if invalid:
+            self._advance("goal_skipped", invalid, t_s, x, y)
+            return 0.0, 0.0
         if self.cfg.goal_timeout_s > 0.0 and t_s - self._goal_t0 > self.cfg.goal_timeout_s:
             self._advance("goal_skipped", "timeout", t_s, x, y)
             return 0.0, 0.0
@@ -283,6 +287,21 @@ class Navigator:
         cm = cm.with_cleared_disc(x, y, max(clear, cfg.costmap.robot_radius_m))
         self._costmap = cm
         return cm
+
+    def _goal_invalid(self) -> str:
+        """'outside_map' / 'in_obstacle' (an observed obstacle with no free cell within the
+        planner's goal_search_radius_m) for the current goal, else ''."""
+        gx, gy = self._waypoints[self._goal_index]
+        ny, nx = self._obstacle.shape
+        i = int(math.floor((gx - self._origin_xy[0]) / self._resolution_m))
+        j = int(math.floor((gy - self._origin_xy[1]) / self._resolution_m))
+        if not (0 <= i < nx and 0 <= j < ny):
+            return "outside_map"
+        if not self._obstacle[j, i]:
+            return ""
+        r = max(0, int(round(self.cfg.planner.goal_search_radius_m / self._resolution_m)))
+        win = self._obstacle[max(0, j - r):j + r + 1, max(0, i - r):i + r + 1]
+        return "in_obstacle" if win.all() else ""
 
     def _needs_replan(self, x: float, y: float, t_s: float) -> bool:
         if self._plan is None:

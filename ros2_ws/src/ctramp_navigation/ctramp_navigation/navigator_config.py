@@ -63,4 +63,4 @@ class NavEvent:
     goal_index: int
     goal_xy: tuple[float, float]
     t_s: float
-    reason: str = ""               # for skips: "no_path" | "stuck" | "timeout"
+    reason: str = ""               # for skips: "no_path" | "stuck" | "timeout" | "outside_map" | "in_obstacle"

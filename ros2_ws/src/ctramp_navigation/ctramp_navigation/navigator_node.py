@@ -1,9 +1,15 @@
 """ctramp-navigator: one robot's waypoint navigator (our move_base), run in /robotN.
 
-Subscribes `odom` (pose in the map frame), its working obstacle map (`obstacles`, and
-`working_obstacles` from the inference node, preferred when newer; nav_msgs/OccupancyGrid
-100 obstacle / 0 free / -1 unknown) and, when no `waypoints` are given, /world/ground_truth
-(ctramp_msgs/HeightMap) to sample num_waypoints in the largest traversable region.
+Subscribes `odom` (pose in the map frame), its own obstacle map (`obstacles`; and
+`working_obstacles` from the inference node, preferred when newer, until a prediction arrives;
+nav_msgs/OccupancyGrid 100 obstacle / 0 free / -1 unknown), `predicted_heightmap` (the
+inference node's prediction with confidence, planned per docs/interfaces.md "Planning with
+predictions": observed cells win; one made before the prediction in use is ignored) and, when
+no `waypoints` are given, /world/ground_truth (ctramp_msgs/HeightMap) to sample num_waypoints
+in the largest traversable region. task: waypoints (the route once), patrol (a new route after
+each, so the robot keeps moving), explore (frontiers of the working map, ctramp_navigation.
+exploration; ends with state finished, reason no_reachable_frontier, when none is left).
+A goal outside the map or inside an observed obstacle is skipped with a warning.
 Publishes cmd_vel at control_rate_hz, `plan` (nav_msgs/Path) on every new plan and
 `goal_status` (std_msgs/String, JSON: goal_index, goal_xy, state active|recovering|reached|
 skipped|finished|waiting, reason, counts) on every event and once a second. JSON in a String,
@@ -32,8 +38,10 @@ from ctramp_common.node_runtime import run_node
 from ctramp_common.qos import MAP_QOS, SENSOR_QOS, STATUS_QOS
 from ctramp_common.transforms import quat_to_yaw
 from ctramp_msgs.msg import HeightMap
+from ctramp_navigation.exploration import Explorer
 from ctramp_navigation.navigator import Navigator, NavState
-from ctramp_navigation.navigator_params import PARAMETERS, given_waypoints, navigator_config, sample_waypoints
+from ctramp_navigation.navigator_params import (PARAMETERS, explorer_config, given_waypoints, navigator_config,
+                                                sample_waypoints)
 
 MAX_MAP_AHEAD_S = 5.0  # [s] maps stamped further ahead of this node's clock are ignored
 
@@ -47,7 +55,11 @@ class NavigatorNode(Node):
             p[name] = self.declare_parameter(name, default, descriptor).value
         self.p = p
         self.nav = Navigator(navigator_config(p))  # raises ValueError naming the bad field
-        wp = given_waypoints(p)
+        ex_cfg = explorer_config(p)
+        self.explorer = Explorer(self.nav, ex_cfg) if ex_cfg is not None else None
+        self.routes = 0
+        self.gt = None
+        wp = given_waypoints(p) if self.explorer is None else np.zeros((0, 2))
         self.bad_input = 0
         self.pose: tuple[float, float, float] | None = None
         self.pose_t = -math.inf
@@ -63,8 +75,13 @@ class NavigatorNode(Node):
         if p["working_map_topic"]:
             self.create_subscription(OccupancyGrid, p["working_map_topic"],
                                      lambda m: self._on_map("working", m), MAP_QOS)
+        self.prediction_stamp: float | None = None
+        if p["prediction_topic"]:
+            self.create_subscription(HeightMap, p["prediction_topic"], self._on_prediction, MAP_QOS)
         self.gt_sub = None
-        if len(wp):
+        if self.explorer is not None:
+            pass  # goals come from the map's frontiers
+        elif len(wp):
             self.nav.set_waypoints(wp)
         else:
             self.gt_sub = self.create_subscription(HeightMap, p["ground_truth_topic"],
@@ -108,12 +125,19 @@ class NavigatorNode(Node):
 
     def _on_map(self, which: str, msg: OccupancyGrid) -> None:
         problem = self._map_problem(msg)
+        held = self.maps.get(which)
+        if not problem and held is not None and stamp_to_s(msg.header.stamp) < held[0]:
+            problem = f"stamp {stamp_to_s(msg.header.stamp):.3f} s is older than the held map's ({held[0]:.3f} s)"
         if problem:
             self._warn(f"{which} map ignored: {problem}")
             return
         self.maps[which] = (stamp_to_s(msg.header.stamp), msg)
-        # the working map (robot map + predictions) wins when it is at least as new
-        name = max(self.maps, key=lambda k: (self.maps[k][0], k == "working"))
+        if self.prediction_stamp is not None:
+            name = "obstacles"  # the prediction carries the predicted cells; observed cells from here
+            if name not in self.maps:
+                return
+        else:  # the working map (robot map + predictions) wins when it is at least as new
+            name = max(self.maps, key=lambda k: (self.maps[k][0], k == "working"))
         stamp, chosen = self.maps[name]
         if self.map_in_use == (name, stamp) and chosen is not msg:
             return
@@ -121,36 +145,82 @@ class NavigatorNode(Node):
         o = chosen.info.origin.position
         self.nav.update_map(occupancy_grid_to_array(chosen), chosen.info.resolution, (o.x, o.y))
 
+    def _on_prediction(self, msg: HeightMap) -> None:
+        try:
+            hm = heightmap_from_msg(msg)
+            if hm.confidence is None:
+                raise ValueError("it has no confidence layer")
+            if "obstacles" not in self.maps:
+                return  # nothing observed yet to put it under; the next prediction will do
+            if self.map_in_use and self.map_in_use[0] != "obstacles":
+                self._use_own_map()
+            if not self.nav.update_prediction(hm.elevation, hm.confidence, hm.stamp_s):
+                self.get_logger().warning(
+                    f"prediction stamped {hm.stamp_s:.2f} s ignored: made for a map version already "
+                    f"superseded (prediction in use: {self.prediction_stamp:.2f} s)", throttle_duration_sec=5.0)
+                return
+        except ValueError as exc:
+            self._warn(f"prediction ignored: {exc}")
+            return
+        self.prediction_stamp = hm.stamp_s
+
+    def _use_own_map(self) -> None:
+        stamp, own = self.maps["obstacles"]
+        self.map_in_use = ("obstacles", stamp)
+        o = own.info.origin.position
+        self.nav.update_map(occupancy_grid_to_array(own), own.info.resolution, (o.x, o.y))
+
     def _on_ground_truth(self, msg: HeightMap) -> None:
         try:
             hm = heightmap_from_msg(msg)
         except ValueError as exc:
             self._warn(f"ground truth ignored: {exc}")
             return
-        try:
-            xy = sample_waypoints(hm.elevation, hm.resolution_m, hm.origin_xy_m, self.p["num_waypoints"],
-                                  self.p["waypoint_min_sep_m"], self.p["seed"])
-        except ValueError as exc:
-            self._warn(f"ground truth ignored: {exc}")
+        if msg.header.frame_id != self.p["frame_id"] or not np.isfinite([*hm.origin_xy_m, hm.resolution_m]).all():
+            self._warn(f"ground truth ignored: frame '{msg.header.frame_id}' (expected '{self.p['frame_id']}'), "
+                       f"origin {hm.origin_xy_m}, resolution {hm.resolution_m}")
             return
-        self.nav.set_waypoints(xy)
+        self.gt = hm
+        if not self._new_route():
+            return
         self.destroy_subscription(self.gt_sub)
         self.gt_sub = None
-        self.get_logger().info(f"sampled waypoints (seed {self.p['seed']}): "
-                               f"{np.round(xy, 2).tolist()}")
         self._publish_status(None)
+
+    def _new_route(self) -> bool:
+        """Sample the next route from the ground truth (route k uses seed + 1000 k)."""
+        hm, seed = self.gt, self.p["seed"] + 1000 * self.routes
+        try:
+            xy = sample_waypoints(hm.elevation, hm.resolution_m, hm.origin_xy_m, self.p["num_waypoints"],
+                                  self.p["waypoint_min_sep_m"], seed)
+            self.nav.set_waypoints(xy)
+        except ValueError as exc:
+            self._warn(f"ground truth ignored: {exc}")
+            return False
+        self.routes += 1
+        self.get_logger().info(f"sampled waypoints, route {self.routes} (seed {seed}): {np.round(xy, 2).tolist()}")
+        return True
 
     def _on_control(self) -> None:
         now = self._now_s()
         if self.pose is None or now - self.pose_t > self.p["odom_timeout_s"]:
             self.cmd_pub.publish(Twist())
             return
+        if self.explorer is not None:
+            goal = self.explorer.update(self.pose[0], self.pose[1], now)
+            if goal is not None:
+                self.get_logger().info(f"frontier goal {np.round(goal.goal_xy, 2).tolist()}: "
+                                       f"information {goal.information:.0f}, path {goal.path_length_m:.1f} m")
         v, w = self.nav.compute_cmd(*self.pose, now)
         cmd = Twist()
         cmd.linear.x, cmd.angular.z = float(v), float(w)
         self.cmd_pub.publish(cmd)
-        for ev in self.nav.pop_events():
+        for ev in self.nav.pop_events() if self.explorer is None else self.explorer.pop_events():
+            if ev.reason in ("outside_map", "in_obstacle"):
+                self.get_logger().warning(f"goal {np.round(ev.goal_xy, 2).tolist()} skipped: {ev.reason}")
             self._publish_status(ev)
+        if self.p["task"] == "patrol" and self.gt is not None and self.nav.state is NavState.FINISHED:
+            self._new_route()
         plans = self.nav.stats["plans"]
         if plans != self.published_plans and self.nav.path is not None:
             self.published_plans = plans
@@ -171,11 +241,15 @@ class NavigatorNode(Node):
                 state = "waiting"  # for odometry or a map
             g = nav.goal_xy
             idx, goal, reason = nav.goal_index, (list(g) if g else None), ""
+            if self.explorer is not None and self.explorer.done:
+                state, reason = "finished", self.explorer.reason
         st = nav.stats
         body = {"goal_index": idx, "goal_xy": goal, "state": state, "reason": reason,
                 "num_waypoints": len(nav.waypoints), "reached": st["reached"],
                 "skipped": st["skipped"], "recoveries": st["recoveries"],
-                "map": self.map_in_use[0] if self.map_in_use else None,
+                "map": self.map_in_use[0] if self.map_in_use else None, "task": self.p["task"],
+                "prediction": self.prediction_stamp is not None,
+                "frontiers_reached": self.explorer.reached if self.explorer else None,
                 "stamp_s": round(self._now_s(), 3)}
         self.status_pub.publish(String(data=json.dumps(body)))
 

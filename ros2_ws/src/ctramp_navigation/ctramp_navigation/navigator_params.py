@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 
 from ctramp_navigation.costmap import CostmapConfig
+from ctramp_navigation.exploration import ExplorerConfig
+from ctramp_navigation.frontiers import FrontierConfig
 from ctramp_navigation.navigator import NavigatorConfig
 from ctramp_navigation.pure_pursuit import PurePursuitConfig
 from ctramp_navigation.traversability import HeightField, largest_traversable_region, sample_points
@@ -20,7 +22,15 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "control_rate_hz": (10.0, "[Hz] cmd_vel rate"),
     "odom_topic": ("odom", "nav_msgs/Odometry, pose in the map frame"),
     "map_topic": ("obstacles", "nav_msgs/OccupancyGrid obstacle layer (100/0/-1)"),
-    "working_map_topic": ("working_obstacles", "same type, preferred when newer; '' = off"),
+    "working_map_topic": ("working_obstacles", "same type, preferred when newer (unused once a prediction "
+                          "arrives on prediction_topic); '' = off"),
+    "prediction_topic": ("predicted_heightmap", "ctramp_msgs/HeightMap with confidence: unobserved cells "
+                         "planned by the prediction (docs/interfaces.md 'Planning with predictions'); '' = off"),
+    "task": ("waypoints", "waypoints: drive the route once | patrol: sample a new route after each one "
+             "(keeps moving) | explore: frontier exploration of the working map"),
+    "frontier_scoring": ("information", "explore: information (prediction-discounted information per metre; "
+                         "nearest frontier without a prediction) | nearest"),
+    "sensor_range_m": (6.0, "[m] explore: a frontier's information is counted within this distance"),
     "ground_truth_topic": ("/world/ground_truth", "ctramp_msgs/HeightMap used to sample waypoints"),
     "frame_id": ("map", "frame of plan and waypoints"),
     "waypoints": ([], "flat [x1, y1, x2, y2, ...] in metres (floats or ints); [] = sample them"),
@@ -65,6 +75,20 @@ def navigator_config(p: dict[str, Any]) -> NavigatorConfig:
         loop=p["loop"], control_period_s=1.0 / max(p["control_rate_hz"], 1e-3))
 
 
+TASKS = ("waypoints", "patrol", "explore")
+
+
+def explorer_config(p: dict[str, Any]) -> ExplorerConfig | None:
+    """The explorer of task 'explore' (None for the other tasks); ValueError on a bad task."""
+    if p["task"] not in TASKS:
+        raise ValueError(f"task must be one of {TASKS}, got {p['task']!r}")
+    if p["task"] != "explore":
+        return None
+    cfg = ExplorerConfig(frontiers=FrontierConfig(scoring=p["frontier_scoring"], sensor_range_m=p["sensor_range_m"]))
+    cfg.validate()
+    return cfg
+
+
 def given_waypoints(p: dict[str, Any]) -> np.ndarray:
     """(n, 2) waypoints from the flat 'waypoints' parameter; (0, 2) when they are to be sampled."""
     raw = p["waypoints"] or []
@@ -74,7 +98,7 @@ def given_waypoints(p: dict[str, Any]) -> np.ndarray:
     wp = np.asarray(list(raw), np.float64)
     if len(wp) % 2 or not np.isfinite(wp).all():
         raise ValueError(f"waypoints must be a flat list of finite x, y pairs, got {len(wp)} values")
-    if not len(wp) and (p["num_waypoints"] < 1 or not p["ground_truth_topic"]):
+    if not len(wp) and p["task"] != "explore" and (p["num_waypoints"] < 1 or not p["ground_truth_topic"]):
         raise ValueError("no waypoints: set 'waypoints' or num_waypoints >= 1 and ground_truth_topic")
     return wp.reshape(-1, 2)
 

@@ -109,3 +109,18 @@ def test_navigator_ignores_superseded_prediction_and_uses_it_in_plans():
     assert layers.predicted_obstacle_p[10, 37] == pytest.approx(0.9)
     with pytest.raises(ValueError, match="!= map"):
         nav.update_prediction(np.zeros((3, 3)), np.zeros((3, 3)), stamp_s=3.0)
+
+
+def test_goal_outside_map_or_inside_obstacle_is_skipped():
+    grid = np.zeros((N, N), np.int8)
+    grid[20:40, 20:40] = 100  # a 2 m block
+    nav = Navigator(NavigatorConfig())
+    nav.update_map(grid, RES)
+    nav.set_waypoints(np.array([[-3.0, 1.0], [3.0, 3.0], [3.0, 1.9], [1.0, 5.0]]))
+    nav.compute_cmd(1.0, 1.0, 0.0, 0.0)
+    nav.compute_cmd(1.0, 1.0, 0.0, 0.1)
+    events = [(e.kind, e.goal_index, e.reason) for e in nav.pop_events()]
+    assert events[:2] == [("goal_skipped", 0, "outside_map"), ("goal_skipped", 1, "in_obstacle")]
+    # a goal at the block's edge is not "inside": the planner moves it to the nearest free cell
+    nav.compute_cmd(1.0, 1.0, 0.0, 0.2)
+    assert nav.goal_index == 2 and nav.path is not None
