@@ -65,7 +65,9 @@ def test_stack_predicts_and_stops_cleanly(tmp_path, ros_node, tiny_models):
         log.close()
     text = (tmp_path / "stack.log").read_text()
     pids = [int(p) for p in re.findall(r"started \S+ \(pid (\d+)\)", text)]
-    assert len(pids) >= 7, text[-3000:]   # sim, 2 x (mapping, navigator, inference), relay
+    assert len(pids) >= 4, text[-3000:]   # sim, robot1, robot2, relay (default --compose robot)
+    for node in ("mapping.robot1", "navigator.robot1", "inference.robot1", "mapping.robot2", "inference.robot2"):
+        assert f" {node}" in text, text[-3000:]   # "started robot1 (pid N) holding mapping.robot1, ..."
     assert code == 0, text[-3000:]
     assert stop_s < 6.0, f"stack took {stop_s:.1f} s to stop"
     assert not [p for p in pids if _alive(p)], "processes left behind"
