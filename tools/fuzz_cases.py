@@ -16,7 +16,7 @@ import numpy as np
 from ctramp_common.conversions import s_to_stamp
 
 HUGE = 2**31 - 1
-FUTURE_S = 3.0e9     # far beyond any sim or wall clock of this decade (still a valid stamp)
+FUTURE_AHEAD_S = 1.0e6   # "stamp future": 11.6 days ahead of the stack's clock (int32 seconds stay valid)
 
 
 def _f32(values) -> array.array:
@@ -64,7 +64,7 @@ def pointcloud_cases(topic: str, now_s: float, rng: np.random.Generator) -> list
         ("unknown frame", cloud(frame_id="nowhere/lidar")),
         ("empty frame", cloud(frame_id="")),
         ("stamp past", cloud(stamp=0.0)),
-        ("stamp future", cloud(stamp=FUTURE_S)),
+        ("stamp future", cloud(stamp=now_s + FUTURE_AHEAD_S)),
         ("point_step 8", edit(lambda m: setattr(m, "point_step", 8))),
         ("point_step 0", edit(lambda m: setattr(m, "point_step", 0))),
         ("point_step huge", edit(lambda m: setattr(m, "point_step", HUGE))),
@@ -99,11 +99,12 @@ def odometry_cases(topic: str, now_s: float, rng: np.random.Generator) -> list[t
         ("unknown frame", odom(frame="robot9/odom")),
         ("empty frame", odom(frame="")),
         ("stamp past", odom(stamp=0.0)),
-        ("stamp future", odom(stamp=FUTURE_S)),
+        ("stamp future", odom(stamp=now_s + FUTURE_AHEAD_S)),
     ]
 
 
-def _grid_cases(make: Callable[..., Any], data_attr: str, bad_value: float | None) -> list[tuple[str, Any]]:
+def _grid_cases(make: Callable[..., Any], data_attr: str, bad_value: float | None,
+                now_s: float) -> list[tuple[str, Any]]:
     def edit(fn: Callable[[Any], None]) -> Any:
         msg = make()
         fn(msg)
@@ -122,7 +123,7 @@ def _grid_cases(make: Callable[..., Any], data_attr: str, bad_value: float | Non
         ("nan origin", edit(lambda m: setattr(info(m).origin.position, "x", float("nan")))),
         ("unknown frame", edit(lambda m: setattr(m.header, "frame_id", "elsewhere"))),
         ("stamp past", edit(lambda m: setattr(m.header, "stamp", s_to_stamp(0.0)))),
-        ("stamp future", edit(lambda m: setattr(m.header, "stamp", s_to_stamp(FUTURE_S)))),
+        ("stamp future", edit(lambda m: setattr(m.header, "stamp", s_to_stamp(now_s + FUTURE_AHEAD_S)))),
     ]
     if bad_value is not None:
         out.append(("inf values", edit(lambda m: setattr(m, field, _f32(np.full(len(m.data), bad_value))))))
@@ -136,7 +137,7 @@ def _grid_cases(make: Callable[..., Any], data_attr: str, bad_value: float | Non
 def occupancy_cases(topic: str, now_s: float, rng: np.random.Generator) -> list[tuple[str, Any]]:
     from ctramp_common.conversions import occupancy_grid_msg
 
-    return _grid_cases(lambda: occupancy_grid_msg(np.zeros((40, 40), np.int8), 0.1, now_s), "occupancy", None)
+    return _grid_cases(lambda: occupancy_grid_msg(np.zeros((40, 40), np.int8), 0.1, now_s), "occupancy", None, now_s)
 
 
 def heightmap_cases(topic: str, now_s: float, rng: np.random.Generator) -> list[tuple[str, Any]]:
@@ -145,7 +146,7 @@ def heightmap_cases(topic: str, now_s: float, rng: np.random.Generator) -> list[
     def make():
         return heightmap_to_msg(rng.uniform(0, 0.3, (40, 40)).astype(np.float32), 0.1, now_s,
                                 variance=np.full((40, 40), 0.01, np.float32))
-    return _grid_cases(make, "heightmap", float("inf"))
+    return _grid_cases(make, "heightmap", float("inf"), now_s)
 
 
 def _traj_fields(msg: Any, n: int, x: float = 1.0) -> Any:

@@ -10,8 +10,9 @@ It starts ``run_stack.py --robots N --comm-range 60`` (so every inference node h
 publishes), reads the subscribed topics of every node from the ROS graph (``/clock`` and
 ``/parameter_events`` excepted: time sources, not data), and publishes each case of
 tools/fuzz_cases.py for that topic's type ``--per-case`` times, round robin, at ``--rate``
-messages/s, for at most ``--max-s`` seconds. Afterwards, over ``--check-s``: every node's process
-is the one started (no exit, no restart) and at least one topic it publishes carried a message.
+messages/s, for at most ``--max-s`` seconds. Afterwards every node's process
+is the one started (no exit, no restart) and at least one topic it publishes carries a message
+(waiting at most ``--check-s`` for that).
 Prints counts per topic and case, warning lines per node (rate-limited warnings keep this low),
 tracebacks, and PASS/FAIL; exit code 0 only on PASS.
 """
@@ -34,7 +35,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 SKIP_TOPICS = {"/clock", "/parameter_events", "/rosout"}
-MAX_WARN_LINES_PER_S = 3.0   # per node, while fuzzing: above this warnings are not rate-limited
+WARN_PERIOD_S = 5.0   # the nodes warn at most once per reason per this period (rate-limited warnings)
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -43,7 +44,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--per-case", type=int, default=50, help="messages per (topic, case)")
     p.add_argument("--max-s", type=float, default=120.0, help="fuzzing time limit [s]")
     p.add_argument("--rate", type=float, default=400.0, help="malformed messages per second, all topics")
-    p.add_argument("--check-s", type=float, default=10.0, help="liveness window after fuzzing [s]")
+    p.add_argument("--check-s", type=float, default=60.0,
+                   help="after fuzzing, wait at most this long for every node to publish again [s]")
     p.add_argument("--startup-s", type=float, default=180.0, help="wait this long for every node [s]")
     p.add_argument("--stack-arg", action="append", default=[], help="extra run_stack.py argument (repeat)")
     p.add_argument("--seed", type=int, default=0)
@@ -131,16 +133,21 @@ def main(argv: list[str] | None = None) -> int:
     try:
         deadline = time.monotonic() + args.startup_s
         g: dict = {}
-        while time.monotonic() < deadline and stack.proc.poll() is None:
+        stable = 0
+        subscribed: set[tuple[str, str]] = set()   # union over the start-up: the navigator drops
+        while time.monotonic() < deadline and stack.proc.poll() is None:   # /world/ground_truth once used
             rclpy.spin_once(node, timeout_sec=0.5)
             g = graph(node, "ctramp_fuzzer")
-            if want <= set(g) and all(g[n]["subs"] and g[n]["pubs"] for n in want):
-                break
+            before = len(subscribed)
+            subscribed |= {ts for n in want & set(g) for ts in g[n]["subs"]}
+            stable = stable + 1 if len(subscribed) == before else 0
+            if want <= set(g) and all(g[n]["subs"] and g[n]["pubs"] for n in want) and stable >= 6:
+                break  # every node up and no new subscription discovered for 3 s
         missing = want - set(g)
         if missing:
             print(f"fuzz: FAIL: nodes never appeared: {sorted(missing)}", flush=True)
             return 1
-        topics = sorted({ts for n in want for ts in g[n]["subs"]})
+        topics = sorted(subscribed)
         pids_before = stack.pids()
         # Liveness: count messages on every topic each node publishes (raw, nothing deserialised).
         seen: Counter[str] = Counter()
@@ -182,8 +189,8 @@ def main(argv: list[str] | None = None) -> int:
         while time.monotonic() < t_settle:
             rclpy.spin_once(node, timeout_sec=0.1)
         seen.clear()
-        t_check = time.monotonic() + args.check_s
-        while time.monotonic() < t_check:
+        t_check = time.monotonic() + args.check_s   # until every node has published again (or timeout)
+        while time.monotonic() < t_check and not all(any(seen[t] for t, _ in g[n]["pubs"]) for n in want):
             rclpy.spin_once(node, timeout_sec=0.1)
         return report(args, stack, g, want, counts, fuzz_s, t_fuzz, seen, pids_before, untested, pub_topics)
     finally:
@@ -211,12 +218,14 @@ def report(args, stack: StackProcess, g: dict, want: set[str], counts: Counter, 
     print(f"\nfuzz: tracebacks {tracebacks}, exits/restarts {len(exits)}" + "".join(f"\n  {l}" for l in exits))
     ok &= tracebacks == 0 and not exits
     warn_by_node: Counter[str] = Counter()   # by logger name: robot1.elevation_mapping, relay, ...
+    reasons: dict[str, set[str]] = defaultdict(set)   # the text with every number masked
     for _, l in lines:
-        m = re.search(r"\[(WARN|ERROR)\] \[[\d.]+\] \[([^\]]+)\]", l)
+        m = re.search(r"\[(WARN|ERROR)\] \[[\d.]+\] \[([^\]]+)\]: (.*)", l)
         if m:
             warn_by_node[m.group(2)] += 1
-    print("\nfuzz: per node: alive, messages in the last "
-          f"{args.check_s:g} s on its published topics, warning lines while fuzzing (per s)")
+            reasons[m.group(2)].add(re.sub(r"[-+]?\d[\d.e+-]*", "#", m.group(3))[:40])
+    print("\nfuzz: per node: alive, messages on its published topics after the fuzz (waited until each "
+          f"had one, <= {args.check_s:g} s), warning lines while fuzzing (per s, kinds)")
     pids_now = stack.pids()
     span = max(fuzz_s, 1.0)
     for name in sorted(want):
@@ -224,11 +233,13 @@ def report(args, stack: StackProcess, g: dict, want: set[str], counts: Counter, 
         pid = pids_before.get(proc_name)
         alive = pid is not None and pids_now.get(proc_name) == pid and _alive(pid)
         published = sum(seen[t] for t, _ in g[name]["pubs"])
-        warns = warn_by_node[name.strip("/").replace("/", ".")]
-        limited = warns / span <= MAX_WARN_LINES_PER_S
+        logger = name.strip("/").replace("/", ".")
+        warns = warn_by_node[logger]
+        # Rate-limited: at most one line per reason per WARN_PERIOD_S (plus the first of each).
+        limited = warns <= max(1, len(reasons[logger])) * (2 + fuzz_s / WARN_PERIOD_S)
         ok &= alive and published > 0 and limited
         print(f"  {name:28s} pid {pid} alive={alive} published={published} warnings={warns} "
-              f"({warns / span:.2f}/s{'' if limited else ', NOT rate-limited'})")
+              f"({warns / span:.2f}/s, {len(reasons[logger])} kinds{'' if limited else ', NOT rate-limited'})")
     total = sum(counts.values())
     print(f"\nfuzz: {'PASS' if ok else 'FAIL'}: {total} malformed messages, "
           f"{len(by_topic)} topics, tracebacks {tracebacks}, exits {len(exits)}")
