@@ -1,6 +1,6 @@
-# cpu: the Shrestha et al. baseline sized for this 2-core CPU (data ~6 min + training <= 22 min).
+# cpu: the Shrestha et al. baseline sized for this 2-core CPU (data ~5-25 min, by load; training <= 30 min).
 # Differences from config/paper.yaml: half-width network (16/32/64; the latent stays 16x16x20),
-# bf16 autocast (AMX), a 22-minute training budget and ~6,000 training crops from 240 plans
+# bf16 autocast (AMX), a 30-minute training budget and ~6,000 training crops from 240 plans
 # instead of 1.5 M crops. Loss, optimizer, lr, weight decay, batch and KL weight are the paper's.
 name: cpu
 seed: 0
@@ -41,7 +41,7 @@ train:
   lr: 1.0e-3
   weight_decay: 5.0e-3
   epochs: 10
-  max_minutes: 22.0
+  max_minutes: 30.0
   bce_weight: 0.99
   kl_weight: 0.01
   obstacle_pos_weight: 1.0

@@ -8,10 +8,10 @@ an obstacle probability per cell (observed cells keep their value):
 from __future__ import annotations
 
 import numpy as np
+from ctramp_inference.baselines import nearest_known_fill, telea_fill
 
 from ctramp_floorplan.crops import decode
 from ctramp_floorplan.grid import KNOWN_FREE, KNOWN_OBSTACLE
-from ctramp_inference.baselines import nearest_known_fill, telea_fill
 
 BASELINES = ("nearest", "telea")
 

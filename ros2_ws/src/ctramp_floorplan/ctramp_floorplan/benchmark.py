@@ -92,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--samples", type=int, default=6, help="crops in sample_crops.png")
     ap.add_argument("--limit", type=int, default=None, help="at most N crops (smoke runs)")
+    ap.add_argument("--bootstrap", type=int, default=1000, help="bootstrap resamples for the 95%% CIs")
     ap.add_argument("--allow-overlap", action="store_true", help="run even if plans overlap training")
     args = ap.parse_args(argv)
 
@@ -113,13 +114,13 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
     res = evaluate(model, codes, meta["target_cells"], meta["threshold"], args.batch_size, keep)
     wall = time.monotonic() - t0
-    results = {"split": args.split, "crops": int(len(codes)), "plans": int(len(np.unique(plans))),
+    results = {"split": args.split, "crops": len(codes), "plans": len(np.unique(plans)),
                "threshold": meta["threshold"], "leakage_check": problem or "ok: no plan in both",
                "cpu": cpu_model(), "threads": args.threads, "torch": torch.__version__,
                "model_provenance": meta.get("provenance", {}), "paper": PAPER, "methods": {}}
     for m, per in res["counts"].items():
         entry = {s: summarize(c) for s, c in per.items()}
-        entry["ci95"] = {s: bootstrap_ci(c, plans) for s, c in per.items()}
+        entry["ci95"] = {s: bootstrap_ci(c, plans, n_boot=args.bootstrap) for s, c in per.items()}
         full = [(t, b) for t, b in res["times"][m] if b == args.batch_size][1:] or res["times"][m]
         entry["ms_per_batch"] = 1000.0 * float(np.median([t for t, _ in full]))
         entry["ms_per_crop"] = 1000.0 * float(sum(t for t, _ in res["times"][m]) / len(codes))

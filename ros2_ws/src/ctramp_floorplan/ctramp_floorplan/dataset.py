@@ -74,7 +74,7 @@ class CropDataset(Dataset):
 
     @classmethod
     def from_dir(cls, data_dir: str | Path, split: str, augment: bool = False, seed: int = 0,
-                 limit: int | None = None) -> "CropDataset":
+                 limit: int | None = None) -> CropDataset:
         codes = load_split(data_dir, split)["codes"]
         return cls(codes[:limit] if limit else codes, augment, seed)
 

@@ -52,7 +52,7 @@ def reachable_region(plan: FloorPlan) -> np.ndarray:
     free = (plan.grid == FREE).astype(np.uint8)
     if not free.any():
         raise NoFreeSpaceError(f"{plan.name or 'plan'}: the plan has no free space")
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(free, connectivity=4)
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(free, connectivity=4)
     return labels == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
 
 

@@ -17,9 +17,9 @@ import sys
 import time
 import warnings
 import zlib
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 from tqdm import tqdm
@@ -101,7 +101,7 @@ def make_split(cfg: RunConfig, split: str, out_dir: Path, jobs: Iterator, n_jobs
         codes.append(out["codes"])
         plans.append(np.full(len(out["codes"]), key, np.int64))
         metas.append(out["meta"])
-        explored.append({"plan": key, "crops": int(len(out["codes"])), "steps": out["steps"],
+        explored.append({"plan": key, "crops": len(out["codes"]), "steps": out["steps"],
                          "coverage": round(float(out["coverage"]), 4), "path_m": round(out["path_m"], 1)})
     entry = {"plans": [p["name"] for p in per_plan], "skipped": skipped,
              "statistics": aggregate_statistics(per_plan) if per_plan else {}, "exploration": explored}

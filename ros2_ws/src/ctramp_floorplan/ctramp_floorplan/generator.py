@@ -190,7 +190,7 @@ def _outer_door(b: _Builder, room: _Room, inner: list[_Room], a: int, c: int, to
         b.door(False, sides[int(b.rng.integers(len(sides)))], room.r0, room.r1)
         return
     overlaps = [(min(room.c1, r.c1) - max(room.c0, r.c0), r) for r in inner]
-    ov, best = max(overlaps, key=lambda t: t[0])
+    _, best = max(overlaps, key=lambda t: t[0])
     shared = room.r1 if top else room.r0
     b.door(True, shared, max(room.c0, best.c0), min(room.c1, best.c1))
 

@@ -39,7 +39,7 @@ class FloorPlan:
     def free(self) -> np.ndarray:
         return self.grid == FREE
 
-    def transformed(self, k: int, flip: bool) -> "FloorPlan":
+    def transformed(self, k: int, flip: bool) -> FloorPlan:
         """The plan rotated by k * 90 degrees (then mirrored left-right if ``flip``)."""
         def t(a: np.ndarray) -> np.ndarray:
             a = np.rot90(a, k)

@@ -17,12 +17,12 @@ from pathlib import Path
 
 import torch
 import torch.nn.functional as F
+from ctramp_inference.models.serialization import load_json, load_weights_into, save_json, save_weights
+from ctramp_inference.models.vae import SkipVAE, VAEConfig, kl_divergence
 
 from ctramp_floorplan.configs import ModelConfig, RunConfig, TrainConfig
 from ctramp_floorplan.crops import target_mask
 from ctramp_floorplan.grid import KNOWN_FREE, KNOWN_OBSTACLE, OBSTACLE, UNKNOWN, VOID
-from ctramp_inference.models.serialization import load_json, load_weights_into, save_json, save_weights
-from ctramp_inference.models.vae import SkipVAE, VAEConfig, kl_divergence
 
 WEIGHTS, META = "baseline_2d.safetensors", "baseline_2d.json"
 IN_CHANNELS = ("unknown", "free", "obstacle", "prediction_mask")

@@ -10,7 +10,7 @@ user with the KTH data can put both side by side (``ctramp-generate-2d --stats-o
 """
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 import cv2
 import numpy as np

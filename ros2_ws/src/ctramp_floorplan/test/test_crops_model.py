@@ -1,7 +1,6 @@
 import numpy as np
 import pytest
 import torch
-
 from ctramp_floorplan.configs import TrainConfig, config_from_dict, load_config, tiny_config
 from ctramp_floorplan.crops import decode, encode, score_masks, target_mask
 from ctramp_floorplan.dataset import dihedral
@@ -51,7 +50,6 @@ def test_model_has_four_inputs_and_a_16x16x20_latent_at_256():
 
 
 def test_loss_is_bce_over_the_target_region_only_plus_kl_option():
-    cfg = tiny_config(32, 8)
     truth = np.full((1, 32, 32), FREE, np.uint8)
     truth[0, 15, :] = OBSTACLE
     truth[0, :2, :] = VOID

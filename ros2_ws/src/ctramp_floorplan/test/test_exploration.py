@@ -1,10 +1,9 @@
 import numpy as np
 import pytest
-
+from ctramp_floorplan.configs import tiny_config
 from ctramp_floorplan.exploration import ExplorationConfig, NoFreeSpaceError, explore
 from ctramp_floorplan.frontier import bfs_until, descend, frontier_clusters, traversable
 from ctramp_floorplan.generate import process_plan
-from ctramp_floorplan.configs import tiny_config
 from ctramp_floorplan.generator import GeneratorConfig, generate_floor_plan
 from ctramp_floorplan.grid import FREE, KNOWN_FREE, KNOWN_OBSTACLE, OBSTACLE, UNKNOWN, VOID, FloorPlan
 from ctramp_floorplan.lidar2d import Lidar2D, LidarConfig

@@ -1,6 +1,5 @@
 import cv2
 import numpy as np
-
 from ctramp_floorplan.generator import GeneratorConfig, generate_floor_plan
 from ctramp_floorplan.grid import FREE, OBSTACLE, VOID
 from ctramp_floorplan.stats import KTH_REFERENCE, aggregate_statistics, plan_statistics, statistics_table

@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 from ctramp_floorplan.grid import FREE, OBSTACLE, VOID
 from ctramp_floorplan.kth import KTHFormatError, load_kth_dir, load_kth_xml
 from ctramp_floorplan.stats import plan_statistics
@@ -52,7 +51,7 @@ def test_loads_a_small_kth_file(tmp_path):
     assert plan.name == "TEST_2" and plan.space_kinds == ["room", "room", "corridor"]
     assert g.shape == (61, 91)  # 8 m x 5 m + 2 x 0.5 m margin, one cell each way for the edge
     assert (g[0] == VOID).all() and (g[:, 0] == VOID).all()
-    cell = lambda m: 5 + int(round(10 * m))  # noqa: E731  metres -> cell (0.5 m margin)
+    cell = lambda m: 5 + int(round(10 * m))
     col = cell(4.0)  # the shared wall, with the door at y 1-2 m
     assert (g[cell(1.2):cell(1.8), col] == FREE).all()          # the door
     assert (g[cell(0.2):cell(0.8), col] == OBSTACLE).all()      # wall above it

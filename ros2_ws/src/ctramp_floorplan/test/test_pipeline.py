@@ -3,7 +3,6 @@ import json
 
 import pytest
 import yaml
-
 from ctramp_floorplan import benchmark, generate, train
 from ctramp_floorplan.configs import tiny_config
 from ctramp_floorplan.dataset import load_split
@@ -43,7 +42,7 @@ def test_benchmark_writes_report_and_plots(run):
     d, _ = run
     out = d / "bench"
     assert benchmark.main(["--data", str(d / "data"), "--model", str(d / "run" / "model"), "--out", str(out),
-                           "--samples", "2"]) == 0
+                           "--samples", "2", "--bootstrap", "50"]) == 0
     report = (out / "report.md").read_text()
     for text in ("92.5%", "77.0%", "70.6%", "nearest fill", "OpenCV Telea fill", "Leakage check: ok"):
         assert text in report
