@@ -15,6 +15,7 @@
   <exec_depend>ctramp_inference</exec_depend>
   <exec_depend>ctramp_datasets</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-torch-pip</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>

@@ -132,11 +132,12 @@ def explore_section(rows: list[dict]) -> tuple[list[str], dict]:
     seeds = sorted(t["nearest_frontier"])
     base = float(np.median([t["nearest_frontier"][s] for s in seeds])) if seeds else math.nan
     lines = [f"### Team exploration, 2 robots, {len(seeds)} environments", "",
-             f"Time to {100 * goal:.0f}% team coverage of the traversable area, censored at the "
-             f"{limit:.0f} s limit. Medians [95% bootstrap CI over environments].", "",
+             f"Time to {100 * goal:.0f}% (and 60%) team coverage of the traversable area, censored at the "
+             f"{limit:.0f} s limit. Medians [95% bootstrap CI over environments]. Runs stop at the "
+             f"coverage goal.", "",
              f"| variant | reached {100 * goal:.0f}% | time to {100 * goal:.0f}% [s] | paired diff vs nearest [s] | "
-             "gain vs nearest | coverage at 60 s | frontiers reached | collisions | bytes (median) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "gain vs nearest | time to 60% [s] | coverage at 60 s | frontiers reached | collisions | bytes (median) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     summary = {}
     for v in variants:
         rs = [r for r in rows if r["variant"] == v and r["seed"] in t["nearest_frontier"]]
@@ -145,11 +146,12 @@ def explore_section(rows: list[dict]) -> tuple[list[str], dict]:
         med = float(np.median(vals)) if vals else math.nan
         gain = 1.0 - med / base if base > 0 else math.nan
         cov60 = [_coverage_at(r, 60.0) for r in rs]
+        t60 = [_censored(time_to_coverage(r["times_s"], r["coverage"], 0.6), limit) for r in rs]
         summary[v] = {"n": len(rs), "reached": sum(r["time_to_goal_s"] is not None for r in rs),
                       "median_time_s": med, "gain_vs_nearest": gain,
                       "bytes_median": float(np.median([r["bytes"] for r in rs])) if rs else math.nan}
         lines.append(f"| {v} | {summary[v]['reached']}/{len(rs)} | {_fmt(median_ci(vals))} | {_fmt(median_ci(diff))} | "
-                     f"{100 * gain:+.1f}% | {_fmt(median_ci(cov60), 3)} | "
+                     f"{100 * gain:+.1f}% | {_fmt(median_ci(t60))} | {_fmt(median_ci(cov60), 3)} | "
                      f"{_fmt(median_ci([sum(r['frontiers_reached']) for r in rs]), 0)} | "
                      f"{sum(r['collisions'] for r in rs)} | {summary[v]['bytes_median']:.0f} |")
     lines.append("")
@@ -166,6 +168,10 @@ def explore_section(rows: list[dict]) -> tuple[list[str], dict]:
                   (f", recovered {100 * rec:.0f}%" if math.isfinite(rec) else "") +
                   (" -- **met**" if ok else " -- **missed**"), ""]
     return lines, summary
+
+
+def _censored(t: float, limit: float) -> float:
+    return limit if not math.isfinite(t) else t
 
 
 def _coverage_at(r: dict, t_s: float) -> float:
