@@ -118,6 +118,9 @@ class NavigatorNode(Node):
             return f"{info.width}x{info.height} cells but {len(msg.data)} values"
         if msg.header.frame_id != self.p["frame_id"]:
             return f"frame '{msg.header.frame_id}', expected '{self.p['frame_id']}'"
+        values = np.asarray(msg.data, dtype=np.int8)
+        if ((values < -1) | (values > 100)).any():
+            return "cell values outside -1..100"
         now = self._now_s()
         if now > 0 and stamp_to_s(msg.header.stamp) - now > MAX_MAP_AHEAD_S:
             return f"stamp {stamp_to_s(msg.header.stamp):.3f} s is ahead of the clock ({now:.3f} s)"
