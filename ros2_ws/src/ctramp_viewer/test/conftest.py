@@ -39,7 +39,8 @@ def engine(pool_dir: Path):
     from ctramp_viewer.pool import load_pool
     from ctramp_viewer.retrieval_engine import RetrievalEngine
 
-    return RetrievalEngine(SHIPPED_MODELS, load_pool(pool_dir, cells=128), num_threads=1)
+    # the embeddings cached in pool_dir also spare the retrieval page's server process the work
+    return RetrievalEngine(SHIPPED_MODELS, load_pool(pool_dir, cells=128), num_threads=1, cache_dir=pool_dir)
 
 
 @pytest.fixture

@@ -63,7 +63,8 @@ def test_live_page_shows_maps_that_change(spawn, browser_context, save_shot, vie
     assert "dropped a websocket message" in log and "Traceback" not in log
 
 
-def test_retrieval_page_draw_and_bad_strokes(spawn, browser_context, save_shot, viewer_url, pool_dir) -> None:
+def test_retrieval_page_draw_and_bad_strokes(spawn, browser_context, save_shot, viewer_url, pool_dir,
+                                             engine) -> None:  # engine: fills pool_dir's embedding cache
     proc = spawn(["python", "-m", "ctramp_viewer.cli", "--retrieval", "--port", "0", "--k", "10",
                   "--model-dir", str(REPO_ROOT / "models"), "--data", str(pool_dir)], name="retrieval")
     page = browser_context.new_page()
