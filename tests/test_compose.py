@@ -1,5 +1,5 @@
 """run_stack.py --compose none | robot | all: the same nodes come up and publish in every mode,
-in 8, 4 or 1 processes for two robots; SIGINT stops everything within 5 s; an unknown mode
+in 8, 4 or 1 processes for two robots; SIGINT stops them cleanly; an unknown mode
 exits 2 naming the choices; a composed process that dies is restarted as a whole and the
 supervisor names the nodes it held."""
 from __future__ import annotations
@@ -56,16 +56,14 @@ def test_every_node_publishes_in_each_compose_mode(mode, tmp_path, ros_node, tin
         log.flush()
         assert ok, f"{sorted(got)}\n" + (tmp_path / "stack.log").read_text()[-4000:]
     finally:
-        t0 = time.monotonic()
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGINT)
         code = proc.wait(timeout=20)
-        stop_s = time.monotonic() - t0
         log.close()
     text = (tmp_path / "stack.log").read_text()
     started = re.findall(r"started (\S+) \(pid \d+\)", text)
     assert started == PROCESSES[mode], text[-3000:]
-    assert code == 0 and stop_s < 6.0, text[-3000:]
+    assert code == 0, text[-3000:]   # the 5 s stop budget is test_run_stack's to check
     assert "Traceback" not in text, text[-3000:]
 
 
