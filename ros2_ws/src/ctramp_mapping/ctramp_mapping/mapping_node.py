@@ -95,7 +95,9 @@ class MappingNode(Node):
             return
         stamp, pos, quat = rc.odometry_pose(msg)
         map_cfg = self.emap.config
-        reason = implausible_pose(stamp, self.get_clock().now().nanoseconds * 1e-9, self.cfg.max_stamp_ahead_s, pos,
+        now = self.get_clock().now().nanoseconds * 1e-9   # 0 until /clock runs: then the newest pose
+        now = now if now > 0 else (self.odom.newest_stamp_s if np.isfinite(self.odom.newest_stamp_s) else 0.0)
+        reason = implausible_pose(stamp, now, self.cfg.max_stamp_ahead_s, pos,
                                   (map_cfg.origin_x_m, map_cfg.origin_y_m), map_cfg.size_m) \
             or self.odom.add(stamp, pos, quat)
         if reason:

@@ -121,7 +121,7 @@ class NavigatorNode(Node):
         values = np.asarray(msg.data, dtype=np.int8)
         if ((values < -1) | (values > 100)).any():
             return "cell values outside -1..100"
-        now = self._now_s()
+        now = self._now_s() or max((held[0] for held in self.maps.values()), default=0.0)  # 0: no /clock yet
         if now > 0 and stamp_to_s(msg.header.stamp) - now > MAX_MAP_AHEAD_S:
             return f"stamp {stamp_to_s(msg.header.stamp):.3f} s is ahead of the clock ({now:.3f} s)"
         return ""
