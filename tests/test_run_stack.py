@@ -69,7 +69,9 @@ def test_stack_predicts_and_stops_cleanly(tmp_path, ros_node, tiny_models):
     for node in ("mapping.robot1", "navigator.robot1", "inference.robot1", "mapping.robot2", "inference.robot2"):
         assert f" {node}" in text, text[-3000:]   # "started robot1 (pid N) holding mapping.robot1, ..."
     assert code == 0, text[-3000:]
-    assert stop_s < 6.0, f"stack took {stop_s:.1f} s to stop"
+    # The supervisor escalates to SIGKILL by 4.5 s; the margin is for interpreter exit on a loaded
+    # machine (a 6 s bound failed at 6.8 s under a load average of 20). Behaviour, not speed.
+    assert stop_s < 12.0, f"stack took {stop_s:.1f} s to stop"
     assert not [p for p in pids if _alive(p)], "processes left behind"
     assert "Traceback" not in text, text[-3000:]
     # Each mapping node checkpointed into the run's directory (at the latest when it stopped).
