@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections import Counter, deque
+from collections import Counter
 
 import numpy as np
 from ctramp_msgs.msg import HeightMap, Trajectory
@@ -30,6 +30,7 @@ from std_srvs.srv import Trigger
 from ctramp_common import conversions as rc
 from ctramp_common.qos import MAP_QOS, SENSOR_QOS
 from ctramp_mapping.checkpoint import CheckpointError, Checkpointer
+from ctramp_mapping.cloud_queue import CloudQueue
 from ctramp_mapping.elevation_map import ElevationMap
 from ctramp_mapping.layers import height_occupancy, obstacle_grid
 from ctramp_mapping.mapping_config import DESCRIPTIONS, configs_from_parameters, parameter_defaults
@@ -58,7 +59,7 @@ class MappingNode(Node):
         self.lidar_offset = np.asarray(self.cfg.lidar_offset_xyz, dtype=np.float64)
         self.drops: Counter[str] = Counter()
         self._last_warn: dict[str, float] = {}
-        self._pending: deque[PointCloud2] = deque()
+        self._pending: CloudQueue[PointCloud2] = CloudQueue(MAX_PENDING_CLOUDS)
         self._published_revision = -1
         self._published_traj_revision = -1
         self._scans_since_publish = 0
@@ -116,25 +117,14 @@ class MappingNode(Node):
             self._drop("cloud frame", f"cloud in frame '{msg.header.frame_id}', "
                        f"expected '{self.cfg.expected_cloud_frame}'")
             return
-        if len(self._pending) >= MAX_PENDING_CLOUDS:
+        if not self._pending.push(rc.stamp_to_s(msg.header.stamp), msg):
             self._drop("no pose", "too many clouds waiting for odometry")
-            self._pending.popleft()
-        # Kept sorted by stamp, so a cloud far ahead of odometry does not hold back older ones.
-        stamp = rc.stamp_to_s(msg.header.stamp)
-        at = len(self._pending)
-        while at > 0 and rc.stamp_to_s(self._pending[at - 1].header.stamp) > stamp:
-            at -= 1
-        self._pending.insert(at, msg)
         self._fuse_pending(force=False)
 
     def _fuse_pending(self, force: bool) -> None:
         """Fuse waiting clouds whose stamp odometry now covers (or, when force, that waited too long)."""
-        newest = self.odom.newest_stamp_s
-        while self._pending:
-            stamp = rc.stamp_to_s(self._pending[0].header.stamp)
-            if stamp > newest and not force:
-                break
-            self._fuse(self._pending.popleft(), stamp)
+        for stamp, msg in self._pending.pop_ready(self.odom.newest_stamp_s, force):
+            self._fuse(msg, stamp)
 
     def _fuse(self, msg: PointCloud2, stamp: float) -> None:
         pose = self.odom.lookup(stamp)
@@ -169,10 +159,8 @@ class MappingNode(Node):
             self.publish_map()
 
     def _expire_pending(self) -> None:
-        if self._pending:
-            wall_wait = rc.stamp_to_s(self._pending[-1].header.stamp) - self.odom.newest_stamp_s
-            if wall_wait > self.cfg.cloud_wait_s or len(self._pending) > MAX_PENDING_CLOUDS // 2:
-                self._fuse_pending(force=True)
+        if self._pending.overdue(self.odom.newest_stamp_s, self.cfg.cloud_wait_s):
+            self._fuse_pending(force=True)
 
     def publish_map(self) -> None:
         emap, cfg = self.emap, self.cfg
