@@ -41,11 +41,31 @@ def _leakage(manifest: dict, split: str, meta: dict) -> str:
     return f"plan seeds [{lo}, {hi}) are in both the {split} split and the training data" if lo < hi else ""
 
 
-def evaluate(model: torch.nn.Module, codes: np.ndarray, target_cells: int, threshold: float,
+def calibrate_threshold(model: torch.nn.Module, codes: np.ndarray, target_cells: int, batch_size: int,
+                        grid: np.ndarray = np.round(np.arange(0.05, 0.951, 0.05), 2)) -> dict:
+    """The threshold with the best obstacle F1 on ``codes`` (validation crops), unknown cells."""
+    counts = np.zeros((len(grid), 4), np.int64)
+    for i0 in range(0, codes.shape[0], batch_size):
+        batch = np.array(codes[i0:i0 + batch_size])
+        masks = score_masks(batch, target_cells)
+        p = predict_obstacle_prob(model, torch.from_numpy(batch), target_cells).numpy()
+        for k, t in enumerate(grid):
+            counts[k] += confusion(p > t, masks["truth_obstacle"], masks["unknown"]).sum(axis=0)
+    f1 = [2 * tp / max(2 * tp + fp + fn, 1) for _, fp, fn, tp in counts]
+    best = int(np.argmax(f1))
+    return {"threshold": float(grid[best]), "val_obstacle_f1": float(f1[best]), "val_crops": int(codes.shape[0]),
+            "grid": grid.tolist(), "val_f1": [round(float(v), 4) for v in f1]}
+
+
+def evaluate(model: torch.nn.Module, codes: np.ndarray, target_cells: int, thresholds: dict[str, float],
              batch_size: int, keep: np.ndarray) -> dict:
-    """Per-crop confusion counts per method and scoring, timings, and predictions for ``keep``."""
+    """Per-crop confusion counts per method and scoring, timings, and predictions for ``keep``.
+
+    ``thresholds`` maps each method to its obstacle threshold; a method named ``model...`` is the
+    network's probability read at that threshold (so one forward pass serves every model row).
+    """
     n = codes.shape[0]
-    methods = ("model",) + BASELINES
+    methods = tuple(thresholds)
     counts = {m: {s: np.zeros((n, 4), np.int64) for s in SCORINGS} for m in methods}
     kept = {m: {} for m in methods}
     times = {m: [] for m in methods}
@@ -55,13 +75,13 @@ def evaluate(model: torch.nn.Module, codes: np.ndarray, target_cells: int, thres
         t = time.perf_counter()
         p = predict_obstacle_prob(model, torch.from_numpy(batch), target_cells).numpy()
         times["model"].append((time.perf_counter() - t, len(batch)))
-        probs = {"model": p}
+        probs = {m: p for m in methods if m.startswith("model")}
         for m in BASELINES:
             t = time.perf_counter()
             probs[m] = np.stack([fill(c, m) for c in batch])
             times[m].append((time.perf_counter() - t, len(batch)))
         for m, prob in probs.items():
-            pred = prob > threshold
+            pred = prob > thresholds[m]
             for s in SCORINGS:
                 counts[m][s][i0:i0 + len(batch)] = confusion(pred, masks["truth_obstacle"], masks[s])
             for j in np.nonzero(keep[i0:i0 + len(batch)])[0]:
@@ -94,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--limit", type=int, default=None, help="at most N crops (smoke runs)")
     ap.add_argument("--bootstrap", type=int, default=1000, help="bootstrap resamples for the 95%% CIs")
     ap.add_argument("--allow-overlap", action="store_true", help="run even if plans overlap training")
+    ap.add_argument("--calibrate-split", default="val", help="split for the F1-calibrated threshold ('' = none)")
     args = ap.parse_args(argv)
 
     torch.set_num_threads(args.threads)
@@ -112,12 +133,22 @@ def main(argv: list[str] | None = None) -> int:
     keep = np.zeros(len(codes), bool)
     keep[rng.choice(len(codes), size=min(args.samples, len(codes)), replace=False)] = True
     t0 = time.monotonic()
-    res = evaluate(model, codes, meta["target_cells"], meta["threshold"], args.batch_size, keep)
+    thresholds = {"model": meta["threshold"], **{m: 0.5 for m in BASELINES}}
+    calibration = None
+    if args.calibrate_split:
+        cal = load_split(args.data, args.calibrate_split)["codes"][:args.limit]
+        calibration = calibrate_threshold(model, cal, meta["target_cells"], args.batch_size)
+        calibration["split"] = args.calibrate_split
+        thresholds = {"model": meta["threshold"], "model_calibrated": calibration["threshold"],
+                      **{m: 0.5 for m in BASELINES}}
+    res = evaluate(model, codes, meta["target_cells"], thresholds, args.batch_size, keep)
+    res["times"]["model_calibrated"] = res["times"]["model"]
     wall = time.monotonic() - t0
     results = {"split": args.split, "crops": len(codes), "plans": len(np.unique(plans)),
                "threshold": meta["threshold"], "leakage_check": problem or "ok: no plan in both",
                "cpu": cpu_model(), "threads": args.threads, "torch": torch.__version__,
-               "model_provenance": meta.get("provenance", {}), "paper": PAPER, "methods": {}}
+               "model_provenance": meta.get("provenance", {}), "paper": PAPER, "thresholds": thresholds,
+               "calibration": calibration, "methods": {}}
     for m, per in res["counts"].items():
         entry = {s: summarize(c) for s, c in per.items()}
         entry["ci95"] = {s: bootstrap_ci(c, plans, n_boot=args.bootstrap) for s, c in per.items()}
@@ -132,9 +163,9 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     idx = np.nonzero(keep)[0]
-    plot_samples(out / "sample_crops.png", np.asarray(codes[idx]), {m: np.stack([res["kept"][m][i] for i in idx])
-                                                                    for m in res["kept"]},
-                 meta["target_cells"], meta["threshold"])
+    shown = {m: np.stack([res["kept"][m][i] for i in idx]) for m in ("model",) + BASELINES}
+    plot_samples(out / "sample_crops.png", np.asarray(codes[idx]), shown, meta["target_cells"],
+                 {m: thresholds[m] for m in shown})
     plot_confusions(out / "confusion_matrix.png", {m: e["confusion"]["unknown"] for m, e in results["methods"].items()})
     (out / "metrics.json").write_text(json.dumps(results, indent=1) + "\n")
     write_report(out / "report.md", results, manifest, args)

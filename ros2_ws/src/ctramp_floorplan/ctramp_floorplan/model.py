@@ -84,7 +84,15 @@ def load_model(model_dir: str | Path) -> tuple[SkipVAE, dict]:
 
 
 @torch.no_grad()
-def predict_obstacle_prob(model: SkipVAE, codes: torch.Tensor, target_cells: int) -> torch.Tensor:
-    """(B, C, C) uint8 codes -> (B, C, C) float obstacle probability (eval mode, z = mu)."""
+def predict_obstacle_prob(model: SkipVAE, codes: torch.Tensor, target_cells: int,
+                          keep_observed: bool = True) -> torch.Tensor:
+    """(B, C, C) uint8 codes -> (B, C, C) float obstacle probability (eval mode, z = mu).
+
+    With ``keep_observed`` the cells the input observed keep their observed class (1 / 0).
+    """
     logits, _, _ = model(network_input(codes, target_cells))
-    return torch.sigmoid(logits.float().squeeze(1))
+    prob = torch.sigmoid(logits.float().squeeze(1))
+    if keep_observed:
+        known = codes // 3
+        prob = torch.where(known == KNOWN_OBSTACLE, 1.0, torch.where(known == KNOWN_FREE, 0.0, prob))
+    return prob

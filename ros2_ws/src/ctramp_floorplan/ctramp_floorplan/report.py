@@ -14,7 +14,8 @@ from ctramp_floorplan.stats import statistics_table
 PAPER = {"source": "Shrestha et al., ICRA 2019, KTH floor plans (anchors.md)", "accuracy": 0.925,
          "free_precision": 0.950, "free_recall": 0.963, "obstacle_precision": 0.770,
          "obstacle_recall": 0.706, "ms_per_batch": 5.0, "device": "GTX 980"}
-NAMES = {"model": "baseline VAE (ours)", "nearest": "nearest fill", "telea": "OpenCV Telea fill"}
+NAMES = {"model": "baseline VAE (ours), p > 0.5", "model_calibrated": "baseline VAE (ours), val-F1 threshold",
+         "nearest": "nearest fill", "telea": "OpenCV Telea fill"}
 KEYS = ("accuracy", "free_precision", "free_recall", "obstacle_precision", "obstacle_recall")
 TARGETS = (("accuracy", 0.925), ("obstacle_precision", 0.770), ("obstacle_recall", 0.706))
 _COL = {"unknown": (0.55, 0.55, 0.55), "free": (1.0, 1.0, 1.0), "obstacle": (0.0, 0.0, 0.0),
@@ -39,19 +40,30 @@ def _table(results: dict, scoring: str) -> str:
     return "\n".join(lines)
 
 
-def _checks(results: dict, scoring: str) -> list[str]:
-    model = results["methods"]["model"][scoring]
-    out = []
+def _checks(results: dict, scoring: str, name: str = "model") -> list[str]:
+    model = results["methods"][name][scoring]
+    out = [f"{NAMES[name]}:"]
     for key, goal in TARGETS:
         v = model[key]
         verdict = "PASS" if v >= goal else f"FAIL, short by {100 * (goal - v):.1f} points"
         out.append(f"- {key.replace('_', ' ')} >= {100 * goal:.1f}%: {_pct(v)} ({verdict})")
     rec = {m: results["methods"][m][scoring]["obstacle_recall"] for m in results["methods"]}
-    others = {m: v for m, v in rec.items() if m != "model"}
-    beats = all(rec["model"] > v for v in others.values())
-    out.append(f"- obstacle recall above nearest and Telea: {_pct(rec['model'])} vs "
+    others = {m: v for m, v in rec.items() if not m.startswith("model")}
+    beats = all(rec[name] > v for v in others.values())
+    out.append(f"- obstacle recall above nearest and Telea: {_pct(rec[name])} vs "
                + ", ".join(f"{NAMES[m]} {_pct(v)}" for m, v in others.items()) + f" ({'PASS' if beats else 'FAIL'})")
     return out
+
+
+def _calibration(results: dict) -> list[str]:
+    cal = results.get("calibration")
+    if not cal:
+        return []
+    return ["## Threshold", "",
+            f"The paper reads the network at p > 0.5. The second model row reads it at p > {cal['threshold']:.2f}, "
+            f"the threshold of best obstacle F1 ({cal['val_obstacle_f1']:.3f}) on the unknown target cells of the "
+            f"`{cal['split']}` split ({cal['val_crops']} crops, plans disjoint from train and test); chosen before "
+            "the test split is read, so it is not tuned on test.", ""]
 
 
 def write_report(path: Path, results: dict, manifest: dict, args: argparse.Namespace) -> None:
@@ -76,8 +88,11 @@ def write_report(path: Path, results: dict, manifest: dict, args: argparse.Names
         "Baseline VAE, 95% bootstrap CI over plans: " + "; ".join(
             f"{k.replace('_', ' ')} {_pct(mci['unknown'][k][0])}-{_pct(mci['unknown'][k][1])} (unknown), "
             f"{_pct(mci['target'][k][0])}-{_pct(mci['target'][k][1])} (target)" for k in KEYS) + ".", "",
-        "## Targets (issue 20: the paper's KTH figures)", "", "Target-mask scoring:", "", *_checks(results, "target"), "",
-        "Unknown-cell scoring:", "", *_checks(results, "unknown"), "",
+        "## Targets (issue 20: the paper's KTH figures)", "",
+        *[line for scoring, title in (("target", "Target-mask scoring"), ("unknown", "Unknown-cell scoring"))
+          for name in results["methods"] if name.startswith("model")
+          for line in (f"{title}, " + _checks(results, scoring, name)[0], "", *_checks(results, scoring, name)[1:], "")],
+        *_calibration(results),
         "## Model", "",
         f"- `{args.model}`: best-validation epoch {prov.get('best_epoch')}, {prov.get('steps')} steps, "
         f"{prov.get('train_crops')} training crops from plan seeds {prov.get('train_plans')}, seed {prov.get('seed')}, "
@@ -117,7 +132,7 @@ def _render(known: np.ndarray, truth: np.ndarray | None, pred: np.ndarray | None
 
 
 def plot_samples(path: Path, codes: np.ndarray, probs: dict[str, np.ndarray], target_cells: int,
-                 threshold: float) -> None:
+                 thresholds: dict[str, float]) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -130,7 +145,7 @@ def plot_samples(path: Path, codes: np.ndarray, probs: dict[str, np.ndarray], ta
     lo = (c - target_cells) / 2 - 0.5
     for i in range(len(codes)):
         panels = [_render(known[i], None, None, region), _render(known[i], truth[i], None, region)]
-        panels += [_render(known[i], None, p[i] > threshold, region) for p in probs.values()]
+        panels += [_render(known[i], None, p[i] > thresholds[m], region) for m, p in probs.items()]
         for j, img in enumerate(panels):
             ax = axes[i, j]
             ax.imshow(img, interpolation="nearest")

@@ -47,8 +47,10 @@ def test_benchmark_writes_report_and_plots(run):
     for text in ("92.5%", "77.0%", "70.6%", "nearest fill", "OpenCV Telea fill", "Leakage check: ok"):
         assert text in report
     metrics = json.loads((out / "metrics.json").read_text())
-    assert set(metrics["methods"]) == {"model", "nearest", "telea"}
-    assert 0.0 <= metrics["methods"]["model"]["unknown"]["accuracy"] <= 1.0
+    assert set(metrics["methods"]) == {"model", "model_calibrated", "nearest", "telea"}
+    assert 0.05 <= metrics["calibration"]["threshold"] <= 0.95 and metrics["thresholds"]["model"] == 0.5
+    for m in metrics["methods"].values():  # observed cells are kept, so they can only add right cells
+        assert 0.0 <= m["unknown"]["accuracy"] <= m["target"]["accuracy"] <= 1.0
     assert (out / "sample_crops.png").stat().st_size > 0 and (out / "confusion_matrix.png").stat().st_size > 0
 
 
