@@ -41,8 +41,11 @@ def _leakage(manifest: dict, split: str, meta: dict) -> str:
     return f"plan seeds [{lo}, {hi}) are in both the {split} split and the training data" if lo < hi else ""
 
 
+THRESHOLD_GRID = np.round(np.arange(0.05, 0.951, 0.05), 2)
+
+
 def calibrate_threshold(model: torch.nn.Module, codes: np.ndarray, target_cells: int, batch_size: int,
-                        grid: np.ndarray = np.round(np.arange(0.05, 0.951, 0.05), 2)) -> dict:
+                        grid: np.ndarray = THRESHOLD_GRID) -> dict:
     """The threshold with the best obstacle F1 on ``codes`` (validation crops), unknown cells."""
     counts = np.zeros((len(grid), 4), np.int64)
     for i0 in range(0, codes.shape[0], batch_size):

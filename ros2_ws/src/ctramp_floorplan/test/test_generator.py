@@ -24,7 +24,7 @@ def test_plan_is_an_enclosed_connected_office():
         void_near = cv2.dilate((g == VOID).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
         assert not (free.astype(bool) & void_near).any()
         # doors connect (almost) everything: one free region holds >= 97% of the free cells
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(free, connectivity=4)
+        _, _, stats, _ = cv2.connectedComponentsWithStats(free, connectivity=4)
         assert stats[1:, cv2.CC_STAT_AREA].max() >= 0.97 * free.sum()
         assert "corridor" in plan.space_kinds and plan.space_kinds.count("room") >= 4
 
