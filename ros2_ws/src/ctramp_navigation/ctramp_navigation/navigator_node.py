@@ -39,11 +39,11 @@ from ctramp_common.qos import MAP_QOS, SENSOR_QOS, STATUS_QOS
 from ctramp_common.transforms import quat_to_yaw
 from ctramp_msgs.msg import HeightMap
 from ctramp_navigation.exploration import Explorer
+from ctramp_navigation.map_inputs import grid_problem, status_body
 from ctramp_navigation.navigator import Navigator, NavState
 from ctramp_navigation.navigator_params import (PARAMETERS, explorer_config, given_waypoints, navigator_config,
                                                 sample_waypoints)
 
-MAX_MAP_AHEAD_S = 5.0  # [s] maps stamped further ahead of this node's clock are ignored
 
 class NavigatorNode(Node):
     def __init__(self, **kwargs: Any) -> None:
@@ -110,21 +110,10 @@ class NavigatorNode(Node):
         self.pose_t = self._now_s()
 
     def _map_problem(self, msg: OccupancyGrid) -> str:
-        """Why a map must not be used, or ''. A map stamped far ahead would win over every later one."""
         info, o = msg.info, msg.info.origin.position
-        if not (math.isfinite(info.resolution) and info.resolution > 0.0 and math.isfinite(o.x) and math.isfinite(o.y)):
-            return f"resolution {info.resolution}, origin ({o.x}, {o.y}): not finite and positive"
-        if info.width * info.height != len(msg.data) or not msg.data:
-            return f"{info.width}x{info.height} cells but {len(msg.data)} values"
-        if msg.header.frame_id != self.p["frame_id"]:
-            return f"frame '{msg.header.frame_id}', expected '{self.p['frame_id']}'"
-        values = np.asarray(msg.data, dtype=np.int8)
-        if ((values < -1) | (values > 100)).any():
-            return "cell values outside -1..100"
         now = self._now_s() or max((held[0] for held in self.maps.values()), default=0.0)  # 0: no /clock yet
-        if now > 0 and stamp_to_s(msg.header.stamp) - now > MAX_MAP_AHEAD_S:
-            return f"stamp {stamp_to_s(msg.header.stamp):.3f} s is ahead of the clock ({now:.3f} s)"
-        return ""
+        return grid_problem(info.resolution, (o.x, o.y), info.width, info.height, msg.data, msg.header.frame_id,
+                            self.p["frame_id"], stamp_to_s(msg.header.stamp), now)
 
     def _on_map(self, which: str, msg: OccupancyGrid) -> None:
         problem = self._map_problem(msg)
@@ -246,14 +235,10 @@ class NavigatorNode(Node):
             idx, goal, reason = nav.goal_index, (list(g) if g else None), ""
             if self.explorer is not None and self.explorer.done:
                 state, reason = "finished", self.explorer.reason
-        st = nav.stats
-        body = {"goal_index": idx, "goal_xy": goal, "state": state, "reason": reason,
-                "num_waypoints": len(nav.waypoints), "reached": st["reached"],
-                "skipped": st["skipped"], "recoveries": st["recoveries"],
-                "map": self.map_in_use[0] if self.map_in_use else None, "task": self.p["task"],
-                "prediction": self.prediction_stamp is not None,
-                "frontiers_reached": self.explorer.reached if self.explorer else None,
-                "stamp_s": round(self._now_s(), 3)}
+        body = status_body(state, idx, goal, reason, nav.stats, len(nav.waypoints),
+                           self.map_in_use[0] if self.map_in_use else None, self.p["task"],
+                           self.prediction_stamp is not None,
+                           self.explorer.reached if self.explorer else None, self._now_s())
         self.status_pub.publish(String(data=json.dumps(body)))
 
     def on_shutdown(self) -> None:
