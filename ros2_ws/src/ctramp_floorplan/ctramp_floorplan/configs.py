@@ -6,13 +6,13 @@ for this 2-core machine (data generation + training in about 30 minutes).
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import yaml
 
 from ctramp_floorplan.exploration import ExplorationConfig
+from ctramp_inference.training.configs import dataclass_from_dict
 from ctramp_floorplan.generator import GeneratorConfig
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
@@ -71,26 +71,8 @@ class RunConfig:
         return asdict(self)
 
 
-def _build(cls: type, data: dict, where: str):
-    if not isinstance(data, dict):
-        raise ValueError(f"config {where}: expected a mapping, got {type(data).__name__}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - set(fields))
-    if unknown:
-        raise ValueError(f"config {where}: unknown keys {unknown} (allowed: {sorted(fields)})")
-    kwargs = {}
-    for k, v in data.items():
-        factory = fields[k].default_factory
-        default = factory() if factory is not dataclasses.MISSING else None
-        if default is not None and dataclasses.is_dataclass(default):
-            kwargs[k] = _build(type(default), v, f"{where}.{k}")
-        else:
-            kwargs[k] = v
-    return cls(**kwargs)
-
-
 def config_from_dict(data: dict, where: str = "<dict>") -> RunConfig:
-    cfg = _build(RunConfig, data, where)
+    cfg = dataclass_from_dict(RunConfig, data, where)
     d, t = cfg.data, cfg.train
     down = 2 ** (len(cfg.model.widths) + 1)
     if d.crop_cells % down or not 0 < d.target_cells <= d.crop_cells:

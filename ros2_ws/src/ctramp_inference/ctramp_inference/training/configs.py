@@ -52,7 +52,11 @@ class PresetConfig:
         return asdict(self)
 
 
-def _build(cls: type, data: dict, where: str):
+def dataclass_from_dict(cls: type, data: dict, where: str):
+    """Build a (nested) config dataclass from a mapping; unknown keys are an error naming the allowed ones.
+
+    Shared by every config loader of the project (this package's presets, ctramp_floorplan's runs).
+    """
     if not isinstance(data, dict):
         raise ValueError(f"config {where}: expected a mapping, got {type(data).__name__}")
     fields = {f.name: f for f in dataclasses.fields(cls)}
@@ -63,14 +67,14 @@ def _build(cls: type, data: dict, where: str):
     for k, v in data.items():
         sub = fields[k].default_factory if fields[k].default_factory is not dataclasses.MISSING else None
         if sub is not None and dataclasses.is_dataclass(sub()) and isinstance(v, dict):
-            kwargs[k] = _build(type(sub()), v, f"{where}.{k}")
+            kwargs[k] = dataclass_from_dict(type(sub()), v, f"{where}.{k}")
         else:
             kwargs[k] = v
     return cls(**kwargs)
 
 
 def preset_from_dict(data: dict, where: str = "<dict>") -> PresetConfig:
-    return _build(PresetConfig, data, where)
+    return dataclass_from_dict(PresetConfig, data, where)
 
 
 def load_preset(name_or_path: str) -> PresetConfig:
