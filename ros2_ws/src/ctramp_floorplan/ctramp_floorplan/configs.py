@@ -2,7 +2,7 @@
 
 One file sizes everything a run does: the plan generator, exploration, the crop data set, the
 network and its training. ``paper`` is Shrestha et al.'s setup (anchors.md); ``cpu`` is sized
-for this 2-core machine (data generation + training in about 30 minutes).
+for this 2-core machine (data generation ~17 min here; a 30-minute training budget per run).
 """
 from __future__ import annotations
 
