@@ -99,7 +99,7 @@ def _phase_a(seed: int, cfg: GoalConfig, terrain, region, clearance):
         for step in range(steps):
             t = world.sim_time_s
             p = world.robot_pose(1)
-            r2.observe_pose(t, float(p.position[0]), float(p.position[1]), float(p.position[2]))
+            r2.observe_pose(t, p.position)
             if step % scan_every == 0:
                 r2.fuse(world.scan(1))
             if step % (10 * scan_every) == 0:  # robot 1 stands still: a scan now and then
@@ -138,7 +138,7 @@ def run_goal(seed: int, variant: str, goal: dict, start: tuple[float, float, flo
         for step in range(steps):
             t = world.sim_time_s
             p = world.robot_pose(0)
-            robot.observe_pose(t, float(p.position[0]), float(p.position[1]), float(p.position[2]))
+            robot.observe_pose(t, p.position)
             if step % scan_every == 0:
                 robot.fuse(world.scan(0))
             if step % map_every == 0:

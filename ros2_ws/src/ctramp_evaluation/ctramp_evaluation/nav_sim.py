@@ -78,7 +78,9 @@ class SimRobot:
         self._in_collision = False
         self.last_xy: tuple[float, float] | None = None
 
-    def observe_pose(self, t_s: float, x: float, y: float, z: float) -> None:
+    def observe_pose(self, t_s: float, position) -> None:
+        """Record the robot's (true) position at t_s: trajectory, distance and collision check."""
+        x, y, z = (float(v) for v in position[:3])
         self.traj.add(t_s, x, y, z)
         if self.last_xy is not None:
             self.distance_m += math.hypot(x - self.last_xy[0], y - self.last_xy[1])

@@ -85,7 +85,7 @@ def run_explore(seed: int, variant: str, cfg: ExploreConfig) -> dict:
             t = world.sim_time_s
             poses = [world.robot_pose(k) for k in range(2)]
             for r, p in zip(robots, poses):
-                r.observe_pose(t, float(p.position[0]), float(p.position[1]), float(p.position[2]))
+                r.observe_pose(t, p.position)
             if step % scan_every == 0:
                 for r, scan in zip(robots, world.scan_all()):
                     r.fuse(scan)
