@@ -47,6 +47,7 @@ def test_latched_topics_reach_the_state(ros_node) -> None:
                                  and state.robots["robot7"].prediction is not None
                                  and state.robots["robot7"].obstacles is not None
                                  and len(state.robots["robot7"].plan) == 2
+                                 and state.robots["robot7"].trajectory.shape == (2, 2)
                                  and state.robots["robot7"].goal_state == "active", 20.0)
         assert ok, f"state: {state.snapshot()['robots']}"
         r = state.robots["robot7"]
