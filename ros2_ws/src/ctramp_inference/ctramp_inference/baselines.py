@@ -8,6 +8,8 @@ spans ``size_m`` so the resolution is ``size_m / C``.
   free terrain (a LiDAR-free-space guess); heights by smooth (Telea) interpolation of the
   observer's known *ground* cells; confidence falls linearly with distance from the trajectory.
 - ``NearestFillPredictor``: every unknown cell gets the height of the nearest known cell.
+- ``nearest_on_cells``: the nearest fill kept only on given cells (the benchmark's
+  ``nearest_same_cells`` reference: a plain fill of exactly the cells a learned method filled).
 - ``TeleaPredictor``: OpenCV Telea inpainting of every unknown cell (the classic floor of
   elevation-map inpainting work).
 - ``OraclePredictor``: fills exactly the peer-observed region (target known & input unknown)
@@ -155,6 +157,32 @@ class NearestFillPredictor:
         res = self.cfg.size_m / height.shape[1]
         filled, dist = nearest_known_fill(height)
         return _fill_prediction(height, filled, dist * res, res, self.cfg.confidence_scale_m)
+
+
+def restrict_prediction(height: np.ndarray, prediction: Prediction, cells: np.ndarray,
+                        confidence: Optional[np.ndarray] = None) -> Prediction:
+    """``prediction`` kept only on ``cells`` (observed cells stay the input's); its obstacle
+    probabilities are kept as they are, ``confidence`` (if given) replaces its own."""
+    height = np.asarray(height, dtype=np.float32)
+    cells = np.asarray(cells, dtype=bool)
+    if cells.shape != height.shape:
+        raise ValueError(f"cells mask has shape {cells.shape}, the map {height.shape}")
+    conf = prediction.confidence if confidence is None else np.asarray(confidence, np.float32)
+    return _make_prediction(height, prediction.height, prediction.predicted_mask & cells,
+                            prediction.obstacle_prob, conf)
+
+
+def nearest_on_cells(height: np.ndarray, cells: np.ndarray, size_m: float = 30.0,
+                     confidence: Optional[np.ndarray] = None) -> Prediction:
+    """The ``nearest`` reference kept only on ``cells`` (another method's ``predicted_mask``).
+
+    This is ctramp-benchmark's ``nearest_same_cells``: a plain fill of exactly the cells a learned
+    method filled, so heights and obstacles are compared on equal footing. Obstacles follow the
+    nearest reference's rule on its full fill; pass the method's ``confidence`` so both
+    accuracy-information-gain curves drop the same cells at each threshold.
+    """
+    full = NearestFillPredictor(FillConfig(size_m=size_m)).predict(height, np.zeros((0, 2)))
+    return restrict_prediction(height, full, cells, confidence)
 
 
 class TeleaPredictor:

@@ -239,18 +239,27 @@ def curve_envelope(information_gain: np.ndarray, accuracy: np.ndarray,
     return out
 
 
-def curve_dominates(curve: Curve, reference: Curve, n_levels: int = 50,
-                    tol: float = 0.0) -> bool:
-    """True when ``curve``'s envelope is >= ``reference``'s (minus ``tol``) at every information
-    gain level ``reference`` reaches, i.e. the curve lies above the reference everywhere."""
+def curve_margin(curve: Curve, reference: Curve, n_levels: int = 50) -> float:
+    """Smallest envelope difference ``curve - reference`` over the information-gain levels the
+    reference reaches (``-inf`` where ``curve`` does not reach one, ``inf`` if the reference
+    reaches none): >= 0 means the curve lies on or above the reference everywhere."""
     i_max = float(np.nanmax(reference.information_gain, initial=0.0))
     if i_max <= 0:
-        return True
+        return float("inf")
     levels = np.linspace(i_max / n_levels, i_max, n_levels)
     env_c = curve_envelope(curve.information_gain, curve.accuracy_predicted, levels)
     env_r = curve_envelope(reference.information_gain, reference.accuracy_predicted, levels)
     need = np.isfinite(env_r)
-    return bool(np.all(np.nan_to_num(env_c[need], nan=-np.inf) >= env_r[need] - tol))
+    if not need.any():
+        return float("inf")
+    return float(np.min(np.nan_to_num(env_c[need], nan=-np.inf) - env_r[need]))
+
+
+def curve_dominates(curve: Curve, reference: Curve, n_levels: int = 50,
+                    tol: float = 0.0) -> bool:
+    """True when ``curve``'s envelope is >= ``reference``'s (minus ``tol``) at every information
+    gain level ``reference`` reaches, i.e. the curve lies above the reference everywhere."""
+    return bool(curve_margin(curve, reference, n_levels) >= -tol)
 
 
 def curve_auc(curve: Curve, i_max: float, n_levels: int = 100) -> float:

@@ -4,7 +4,7 @@ import pytest
 
 from ctramp_inference.baselines import (CorridorConfig, CorridorPredictor, FillConfig,
                                         NearestFillPredictor, OraclePredictor, Prediction,
-                                        TeleaPredictor, trajectory_distance_cells)
+                                        TeleaPredictor, nearest_on_cells, trajectory_distance_cells)
 
 NAN = np.nan
 
@@ -100,3 +100,19 @@ def test_all_unknown_input_predicts_nothing():
     for pr in (NearestFillPredictor(), TeleaPredictor(), CorridorPredictor()):
         p = pr.predict(h, np.array([[1.0, 1.0], [20.0, 20.0]]))
         assert not p.predicted_mask.any()
+
+
+def test_nearest_on_cells_keeps_only_the_given_cells():
+    h = _two_column_input()
+    cells = np.zeros(h.shape, bool)
+    cells[2:5, 0:4] = True                                       # includes observed column 0
+    conf = np.full(h.shape, 0.3, np.float32)
+    p = nearest_on_cells(h, cells, size_m=9.0, confidence=conf)
+    _check_common(h, p)
+    np.testing.assert_array_equal(p.predicted_mask, cells & ~np.isfinite(h))
+    assert np.all(p.height[p.predicted_mask] == 1.0)             # nearest known column is 1.0
+    assert np.all(p.confidence[p.predicted_mask] == np.float32(0.3))
+    full = NearestFillPredictor(FillConfig(size_m=9.0)).predict(h, np.zeros((0, 2)))
+    np.testing.assert_array_equal(p.obstacle_prob, full.obstacle_prob)   # the nearest reference's rule
+    with pytest.raises(ValueError, match="shape"):
+        nearest_on_cells(h, cells[:4], size_m=9.0)

@@ -90,7 +90,8 @@ def test_benchmark_end_to_end(tmp_path):
     assert s["corridor"]["region_precision"]["mean"] > s["nearest"]["region_precision"]["mean"]
     assert len([r for r in res["rows"] if r["method"] == "telea"]) == 6
     md = (out / "benchmark.md").read_text()
-    assert "Target check: FAIL" in md and "ctramp-benchmark --data" in md
+    assert "Target check (issue 13), default model `vae_cl`: FAIL" in md and "ctramp-benchmark --data" in md
+    assert "not evaluable (vae_cl, nearest_same_cells[vae_cl] did not run)" in md
     assert f"{s['nearest']['information_gain']['mean']:.3f}" in md
     assert f"{s['corridor']['accuracy']['mean']:.3f}" in md
     assert "| vae | missing |" in md
@@ -136,12 +137,17 @@ def test_target_check_pass_and_fail_logic(tmp_path):
     methods["vae"] = benchmark.Method("vae", "ok", "stand-in", methods["corridor"].predictor)
     methods["vae_cl"] = benchmark.Method("vae_cl", "ok", "stand-in", methods["oracle"].predictor)
     result = benchmark.run(samples, methods, SIZE_M)
-    check = benchmark.target_check(result, benchmark.summarize(result))
-    ratio = check["criteria"]["information_gain_ratio"]["value"]
+    summary = benchmark.summarize(result)
+    assert set(result.references) == {"nearest_same_cells[vae]", "nearest_same_cells[vae_cl]"}
+    check = benchmark.target_check(result, summary)
+    assert check["default_method"] == "vae_cl"
+    crit = check["criteria"]
+    ratio = crit["information_gain_ratio"]["value"]
     assert math.isfinite(ratio) and ratio > 0
-    assert check["criteria"]["accuracy_no_worse"]["passed"]
-    # the oracle reaches less information gain than fill-everything references: its curve is not above
-    assert check["criteria"]["curve_above_references"]["per_reference"]["nearest"] is False
+    # the oracle is exact and keeps the peer region only: no worse than a nearest fill of its cells
+    assert crit["terrain_mae_vs_same_cells"]["passed"] and crit["region_precision_min"]["passed"]
+    assert crit["curve_on_or_above_vae"]["evaluable"]
+    assert not crit["vae_cl_obstacle_iou_vs_raster"]["evaluable"]   # no raster stand-in
     assert check["passed"] is False
 
 

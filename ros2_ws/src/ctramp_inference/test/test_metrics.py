@@ -109,6 +109,11 @@ def test_curve_dominance_and_auc():
     assert M.curve_dominates(high, low)
     assert not M.curve_dominates(low, high)         # low's best is worse at every level
     assert not M.curve_dominates(short, low)        # short never reaches low's information gain
+    assert M.curve_margin(high, low) == pytest.approx(0.05)   # worst gap, at low's lowest levels
+    assert M.curve_margin(short, low) == -math.inf
+    below = M.Curve(t, high.information_gain, np.ones(3), high.accuracy_predicted - 0.03)
+    assert M.curve_margin(below, high) == pytest.approx(-0.03)
+    assert M.curve_dominates(below, high, tol=0.04) and not M.curve_dominates(below, high, tol=0.02)
     assert M.curve_auc(high, 0.4) > M.curve_auc(low, 0.4) > 0
     env = M.curve_envelope(high.information_gain, high.accuracy_predicted, np.array([0.1, 0.3, 0.5]))
     np.testing.assert_allclose(env[:2], [0.95, 0.9])

@@ -1,17 +1,33 @@
-"""Benchmark statistics: per-environment means, bootstrap summaries and the target check.
+"""Benchmark statistics: per-environment means, bootstrap summaries, the nearest_same_cells
+comparison and issue 13's target check.
 
 Shared by benchmark.py (which runs the methods) and report.py (which renders them); neither
 imports the other, so the evaluation package has no import cycle.
 """
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Optional, Sequence
 
 import numpy as np
 
 from ctramp_inference import metrics as M
 
 NON_LEARNED_REFERENCES = ("corridor", "nearest", "telea")   # oracle is an upper bound, not a rival
+SAME_CELLS = "nearest_same_cells"
+SAME_CELLS_METRICS = ("terrain_mae_m", "obstacle_iou", "accuracy_predicted")
+DEFAULT_PREFERENCE = ("fill_residual", "vae_cl")   # --default-method when not given
+TARGETS = {   # issue 13, section "Targets"
+    "obstacle_iou_margin": 0.10,          # default's obstacle IoU >= its nearest_same_cells' + this
+    "obstacle_iou_min": 0.40,
+    "region_precision_min": 0.85,
+    "region_recall_min": 0.65,
+    "information_gain_ratio_min": 1.5,    # default's information gain / the baseline vae's
+}
+
+
+def same_cells_name(method: str) -> str:
+    """Row name of the nearest fill kept on ``method``'s predicted cells."""
+    return f"{SAME_CELLS}[{method}]"
 
 
 def per_env(rows: Sequence[dict[str, Any]], method: str, metric: str) -> dict[int, float]:
@@ -52,36 +68,123 @@ def _paired(result: Any, a: str, b: str, metric: str, seed: int) -> dict[str, fl
     return {"mean": mean, "lo": lo, "hi": hi, "n_envs": n}
 
 
-def target_check(result: Any, summary: dict[str, Any], no_worse_tol: float = 0.005,
-                 ig_ratio_required: float = 1.5, seed: int = 0) -> dict[str, Any]:
-    """The issue's target: VAE+CL information gain >= 1.5x the VAE's, accuracy and region precision
-    no worse (paired mean difference >= -tol), and its mean accuracy-information-gain curve on or
-    above every non-learned reference's at every information-gain level the reference reaches."""
-    check: dict[str, Any] = {"criteria": {}, "passed": False, "reason": ""}
-    missing = [m for m in ("vae", "vae_cl") if result.methods.get(m) is None
-               or result.methods[m].status != "ok"]
-    if missing:
-        check["reason"] = "not evaluable: " + ", ".join(
-            f"{m} {result.methods[m].status if m in result.methods else 'not run'}"
-            + (f" ({result.methods[m].detail})" if m in result.methods else "") for m in missing)
-        return check
-    ig_cl, ig_b = summary["vae_cl"]["information_gain"]["mean"], summary["vae"]["information_gain"]["mean"]
-    ratio = ig_cl / ig_b if ig_b > 0 else (float("inf") if ig_cl > 0 else float("nan"))
-    crit = check["criteria"]
-    crit["information_gain_ratio"] = {"value": ratio, "required": ig_ratio_required,
-                                      "passed": bool(ratio >= ig_ratio_required)}
-    for metric in ("accuracy", "region_precision"):
-        d = _paired(result, "vae_cl", "vae", metric, seed)
-        crit[f"{metric}_no_worse"] = {"diff": d, "tol": no_worse_tol,
-                                      "passed": bool(np.isfinite(d["mean"]) and d["mean"] >= -no_worse_tol)}
-    curves = mean_curves(result)
-    dom = {}
-    for ref in NON_LEARNED_REFERENCES:
-        if ref in curves:
-            dom[ref] = M.curve_dominates(curves["vae_cl"], curves[ref], tol=no_worse_tol)
-    crit["curve_above_references"] = {"per_reference": dom,
-                                      "passed": bool(dom) and all(dom.values())}
-    check["passed"] = all(c["passed"] for c in crit.values())
+def same_cells_comparison(result: Any, seed: int = 0) -> dict[str, dict[str, dict[str, float]]]:
+    """Learned method -> metric -> paired (method - its nearest_same_cells) difference over envs."""
+    return {method: {metric: _paired(result, method, ref, metric, seed) for metric in SAME_CELLS_METRICS}
+            for ref, method in result.references.items()}
+
+
+def choose_default_method(methods: dict[str, Any]) -> str:
+    """The first of DEFAULT_PREFERENCE that ran, else the first one requested, else vae_cl."""
+    for name in DEFAULT_PREFERENCE:
+        if name in methods and methods[name].status == "ok":
+            return name
+    return next((n for n in DEFAULT_PREFERENCE if n in methods), DEFAULT_PREFERENCE[-1])
+
+
+def _mean(summary: dict[str, Any], method: str, metric: str) -> float:
+    return float(summary.get(method, {}).get(metric, {}).get("mean", float("nan")))
+
+
+def _at_least(value: float, required: float) -> bool:
+    return bool(np.isfinite(value) and np.isfinite(required) and value >= required)
+
+
+def target_check(result: Any, summary: dict[str, Any], default_method: Optional[str] = None,
+                 curve_tol: float = 0.0, seed: int = 0,
+                 targets: Optional[dict[str, float]] = None) -> dict[str, Any]:
+    """Issue 13's targets for the default model on the cells it predicts (see TARGETS).
+
+    Each criterion holds the numbers it was decided on, a one-line ``summary`` and ``passed``;
+    one whose methods did not run is ``evaluable: False`` and fails. Decisions use the means over
+    environments; paired differences with 95% intervals are kept beside them.
+    """
+    t = {**TARGETS, **(targets or {})}
+    d = default_method or choose_default_method(result.methods)
+    ref = same_cells_name(d)
+    crit: dict[str, dict[str, Any]] = {}
+
+    def add(key: str, need: Sequence[str], decide: Any) -> None:
+        absent = [n for n in need if n not in summary]
+        if absent:
+            crit[key] = {"evaluable": False, "passed": False, "missing": absent,
+                         "summary": f"{key}: not evaluable ({', '.join(absent)} did not run)"}
+        else:
+            crit[key] = {"evaluable": True, **decide()}
+
+    def mae() -> dict[str, Any]:
+        a, b = _mean(summary, d, "terrain_mae_m"), _mean(summary, ref, "terrain_mae_m")
+        return {"method": a, "reference": b, "paired_diff": _paired(result, d, ref, "terrain_mae_m", seed),
+                "passed": bool(np.isfinite(a) and np.isfinite(b) and a <= b),
+                "summary": f"terrain MAE {d} {a:.4f} m <= {ref} {b:.4f} m"}
+
+    def iou_margin() -> dict[str, Any]:
+        a, b = _mean(summary, d, "obstacle_iou"), _mean(summary, ref, "obstacle_iou")
+        need = b + t["obstacle_iou_margin"]
+        return {"method": a, "reference": b, "required": need, "passed": _at_least(a, need),
+                "paired_diff": _paired(result, d, ref, "obstacle_iou", seed),
+                "summary": f"obstacle IoU {d} {a:.3f} >= {ref} {b:.3f} + {t['obstacle_iou_margin']:.2f}"}
+
+    def floor(metric: str, key: str, label: str) -> Any:
+        def decide() -> dict[str, Any]:
+            a = _mean(summary, d, metric)
+            return {"value": a, "required": t[key], "passed": _at_least(a, t[key]),
+                    "summary": f"{label} {d} {a:.3f} >= {t[key]:.2f}"}
+        return decide
+
+    def ig_ratio() -> dict[str, Any]:
+        a, b = _mean(summary, d, "information_gain"), _mean(summary, "vae", "information_gain")
+        ratio = a / b if b > 0 else (float("inf") if a > 0 else float("nan"))
+        return {"method": a, "vae": b, "value": ratio, "required": t["information_gain_ratio_min"],
+                "passed": _at_least(ratio, t["information_gain_ratio_min"]),
+                "summary": f"information gain {d} {a:.4f} / vae {b:.4f} = {ratio:.2f} "
+                           f">= {t['information_gain_ratio_min']:.1f}"}
+
+    def curve() -> dict[str, Any]:
+        curves = mean_curves(result)
+        margin = (M.curve_margin(curves[d], curves["vae"]) if d in curves and "vae" in curves
+                  else float("nan"))
+        return {"margin": margin, "tol": curve_tol, "passed": bool(margin >= -curve_tol),
+                "summary": f"accuracy-over-predicted-cells curve of {d} minus vae's, worst over vae's "
+                           f"information-gain range: {margin:+.4f} (needs >= {-curve_tol if curve_tol else 0.0:g})"}
+
+    def cl_vs_raster(metric: str, label: str) -> Any:
+        def decide() -> dict[str, Any]:
+            a, b = _mean(summary, "vae_cl", metric), _mean(summary, "vae_traj_raster", metric)
+            return {"vae_cl": a, "vae_traj_raster": b, "passed": bool(np.isfinite(a) and np.isfinite(b) and a >= b),
+                    "paired_diff": _paired(result, "vae_cl", "vae_traj_raster", metric, seed),
+                    "summary": f"{label} vae_cl {a:.3f} >= vae_traj_raster {b:.3f}"}
+        return decide
+
+    add("terrain_mae_vs_same_cells", (d, ref), mae)
+    add("obstacle_iou_vs_same_cells", (d, ref), iou_margin)
+    add("obstacle_iou_min", (d,), floor("obstacle_iou", "obstacle_iou_min", "obstacle IoU"))
+    add("region_precision_min", (d,), floor("region_precision", "region_precision_min", "region precision"))
+    add("region_recall_min", (d,), floor("region_recall", "region_recall_min", "region recall"))
+    add("information_gain_ratio", (d, "vae"), ig_ratio)
+    add("curve_on_or_above_vae", (d, "vae"), curve)
+    add("vae_cl_region_precision_vs_raster", ("vae_cl", "vae_traj_raster"),
+        cl_vs_raster("region_precision", "region precision"))
+    add("vae_cl_obstacle_iou_vs_raster", ("vae_cl", "vae_traj_raster"),
+        cl_vs_raster("obstacle_iou", "obstacle IoU"))
+    passed = all(c["passed"] for c in crit.values())
     failed = [k for k, c in crit.items() if not c["passed"]]
-    check["reason"] = "all criteria met" if check["passed"] else "failed: " + ", ".join(failed)
-    return check
+    return {"default_method": d, "reference": ref, "targets": t, "curve_tol": curve_tol,
+            "criteria": crit, "passed": passed,
+            "reason": "all criteria met" if passed else "failed: " + ", ".join(failed),
+            "ctramp_vs_raster": _ctramp_vs_raster(crit)}
+
+
+def _ctramp_vs_raster(crit: dict[str, dict[str, Any]]) -> str:
+    """A plain sentence on whether CTrAMP conditioning beats the trajectory raster ('' if not run)."""
+    keys = [("vae_cl_region_precision_vs_raster", "region precision"),
+            ("vae_cl_obstacle_iou_vs_raster", "obstacle IoU")]
+    ran = [(crit[k], label) for k, label in keys if crit.get(k, {}).get("evaluable")]
+    if not ran:
+        return ""
+    lost = [f"{label} ({c['vae_cl']:.3f} vs {c['vae_traj_raster']:.3f})" for c, label in ran if not c["passed"]]
+    if not lost:
+        return "VAE+CL (CTrAMP conditioning) is at least as good as the trajectory raster on " \
+               + " and ".join(label for _, label in ran) + "."
+    return ("VAE+CL (CTrAMP conditioning) does NOT beat simply rasterising the trajectory as an input "
+            "channel: it is worse on " + " and ".join(lost) + ".")

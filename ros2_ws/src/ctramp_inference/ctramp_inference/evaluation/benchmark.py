@@ -1,15 +1,24 @@
 """Offline benchmark: learned predictors vs non-learned references on unseen test environments.
 
-Runnable commands::
+Runnable commands (the unseen test split is its own dataset, data/dataset_test, built by
+tools/reproduce_models.sh; data/dataset holds train and val only)::
 
-    ctramp-benchmark --data data/dataset --split test --model-dir models --n-envs 200   # -> runs/benchmark/
-    ctramp-benchmark --data data/dataset --methods corridor nearest telea oracle --out runs/refs
+    ctramp-benchmark --data data/dataset_test --split test --train-data data/dataset \
+        --model-dir models --n-envs 200                                 # -> runs/benchmark/
+    ctramp-benchmark --data data/dataset_test --methods corridor nearest telea oracle --out runs/refs
+    ctramp-benchmark --data data/dataset --split val --model-dir models --n-envs 10 --out runs/val
     ctramp-benchmark --live-bag bags/live_run --out runs/benchmark      # live section only (appended)
 
 The committed reports in results/ are only rewritten when asked: ``--out results``. A requested
 method without weights, a --model-dir that does not exist or holds models for another map size,
-and a dataset without the requested split are errors (exit 2); ``--allow-missing`` reports
-missing methods as "missing" rows instead.
+and a dataset without the requested split are errors (exit 2; the message names the splits the
+dataset has and a sibling dataset that has the split); ``--allow-missing`` reports missing
+methods as "missing" rows instead.
+
+Every learned method M also gets a ``nearest_same_cells[M]`` row: the nearest-known-height fill
+kept only on the cells M predicted for the same sample (no extra network call), so M's heights,
+obstacles and accuracy are compared with a plain fill of exactly those cells. The target check is
+issue 13's, for ``--default-method`` (fill_residual when it ran, else vae_cl).
 
 Every method sees the same test-split triplets (``--samples-per-env`` per environment, picked with
 ``--seed``); environments are the first ``--n-envs`` test seeds of the manifest in sorted order, and
@@ -31,11 +40,12 @@ from typing import Any, Optional, Sequence
 import numpy as np
 
 from ctramp_inference import metrics as M
-from ctramp_inference.baselines import NON_LEARNED, OraclePredictor
-from ctramp_inference.evaluation.analysis import (NON_LEARNED_REFERENCES, mean_curves, per_env, summarize,  # noqa: F401
-                                                  target_check)
+from ctramp_inference.baselines import NON_LEARNED, OraclePredictor, nearest_on_cells
+from ctramp_inference.evaluation.analysis import (NON_LEARNED_REFERENCES, mean_curves, per_env,  # noqa: F401
+                                                  same_cells_name, summarize, target_check)
+from ctramp_inference.models.ensemble import METHODS
 
-LEARNED_METHODS = ("vae", "vae_cl", "vae_traj_raster")
+LEARNED_METHODS: tuple[str, ...] = tuple(METHODS)   # a method added to the models appears here
 ALL_METHODS = LEARNED_METHODS + NON_LEARNED_REFERENCES + ("oracle",)
 
 
@@ -68,6 +78,7 @@ class BenchmarkResult:
     rows: list[dict[str, Any]] = field(default_factory=list)          # one per (method, sample)
     curves: dict[str, list[M.Curve]] = field(default_factory=dict)
     predictions: dict[str, list[Any]] = field(default_factory=dict)   # first n_panels samples
+    references: dict[str, str] = field(default_factory=dict)          # nearest_same_cells[M] -> M
 
 
 def load_manifest(dataset_dir: Path) -> dict[str, Any]:
@@ -127,15 +138,38 @@ def select_samples(dataset_dir: Path, manifest: dict[str, Any], split: str, n_en
     return samples
 
 
+def _splits_with_triplets(manifest: dict[str, Any]) -> list[str]:
+    return sorted(k for k, v in manifest.get("splits", {}).items() if v.get("triplet_shards"))
+
+
+def datasets_with_split(dataset_dir: Path, split: str) -> list[Path]:
+    """Sibling datasets of ``dataset_dir`` (same parent folder) whose manifest has ``split`` triplets."""
+    here = Path(dataset_dir).resolve()
+    found = []
+    for man in sorted(Path(dataset_dir).parent.glob("*/manifest.json")):
+        if man.parent.resolve() == here:
+            continue
+        try:
+            if split in _splits_with_triplets(json.loads(man.read_text())):
+                found.append(man.parent)
+        except (OSError, ValueError, AttributeError):
+            continue
+    return found
+
+
 def missing_split(dataset_dir: Path, manifest: dict[str, Any], split: str) -> str:
-    """'' when ``split`` has triplets, else a one-line reason naming the dataset and the fix."""
-    info = manifest.get("splits", {}).get(split)
-    if info and info.get("triplet_shards"):
+    """'' when ``split`` has triplets, else a one-line reason naming the dataset's splits and the fix."""
+    has = _splits_with_triplets(manifest)
+    if split in has:
         return ""
-    fix = ("rebuild with ctramp-build-dataset --test-seeds A:B (or generate seeds >= 1000000)" if split == "test"
+    others = datasets_with_split(dataset_dir, split)
+    fix = (f"{others[0]} has it: --data {others[0]}" if others
+           else "build it with ctramp-build-dataset --test-seeds A:B (or generate seeds >= 1000000; "
+                "tools/reproduce_models.sh builds data/dataset_test)" if split == "test"
            else "rebuild with ctramp-build-dataset --val-fraction F or --val-seeds A:B" if split == "val"
            else "choose another --split")
-    return f"{dataset_dir}: no {split!r} triplets in this dataset; {fix}"
+    return (f"{dataset_dir}: no {split!r} triplets in this dataset (its splits with triplets: "
+            f"{', '.join(has) or 'none'}); {fix}")
 
 
 def unusable_methods(methods: dict[str, Method], model_dir: Optional[Path]) -> str:
@@ -184,13 +218,27 @@ def build_methods(names: Sequence[str], model_dir: Optional[Path],
     return out
 
 
+def _record(result: BenchmarkResult, name: str, k: int, s: Sample, pred: Any, ms: float,
+            size_m: float, thresholds: np.ndarray) -> None:
+    m = M.compute_metrics(s.input_height, pred, s.gt_height, s.target_height,
+                          s.gt_obstacle, resolution_m=size_m / s.input_height.shape[1])
+    result.rows.append({"method": name, "env_seed": s.env_seed, "sample": k, "rotation": s.rotation,
+                        "t_s": s.t_s, **m.as_dict(), "predict_ms": ms})
+    result.curves[name].append(M.accuracy_information_gain_curve(s.input_height, pred, s.gt_height, thresholds))
+
+
 def run(samples: Sequence[Sample], methods: dict[str, Method], size_m: float,
         thresholds: np.ndarray = M.DEFAULT_THRESHOLDS, n_panels: int = 3) -> BenchmarkResult:
+    """Every method on every sample; each learned method's nearest_same_cells row reuses its
+    prediction mask and confidence (predict_ms of that row = the nearest fill alone)."""
     result = BenchmarkResult(list(samples), methods)
     for name, method in methods.items():
         if method.status != "ok":
             continue
+        ref = same_cells_name(name) if name in LEARNED_METHODS else None
         result.curves[name], result.predictions[name] = [], []
+        if ref:
+            result.curves[ref], result.references[ref] = [], name
         for k, s in enumerate(samples):
             t0 = time.perf_counter()
             if isinstance(method.predictor, OraclePredictor):
@@ -199,17 +247,13 @@ def run(samples: Sequence[Sample], methods: dict[str, Method], size_m: float,
                                                 gt_height=s.gt_height, gt_obstacle=s.gt_obstacle)
             else:
                 pred = method.predictor.predict(s.input_height, s.peer_traj)
-            ms = (time.perf_counter() - t0) * 1e3
-            res = size_m / s.input_height.shape[1]
-            m = M.compute_metrics(s.input_height, pred, s.gt_height, s.target_height,
-                                  s.gt_obstacle, resolution_m=res)
-            result.rows.append({"method": name, "env_seed": s.env_seed, "sample": k,
-                                "rotation": s.rotation, "t_s": s.t_s, **m.as_dict(),
-                                "predict_ms": ms})
-            result.curves[name].append(
-                M.accuracy_information_gain_curve(s.input_height, pred, s.gt_height, thresholds))
+            _record(result, name, k, s, pred, (time.perf_counter() - t0) * 1e3, size_m, thresholds)
             if k < n_panels:
                 result.predictions[name].append(pred)
+            if ref:
+                t0 = time.perf_counter()
+                same = nearest_on_cells(s.input_height, pred.predicted_mask, size_m, pred.confidence)
+                _record(result, ref, k, s, same, (time.perf_counter() - t0) * 1e3, size_m, thresholds)
     return result
 
 
@@ -229,8 +273,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="report requested methods without weights as 'missing' instead of failing")
     p.add_argument("--seed", type=int, default=0, help="sample choice and bootstrap seed")
     p.add_argument("--n-panels", type=int, default=3, help="sample panels to draw")
-    p.add_argument("--no-worse-tol", type=float, default=0.005,
-                   help="tolerance of the 'no worse' target criteria (absolute, metric units)")
+    p.add_argument("--default-method", choices=LEARNED_METHODS, default=None,
+                   help="the model the target check is about (default: fill_residual if it ran, else vae_cl)")
+    p.add_argument("--no-worse-tol", type=float, default=0.0,
+                   help="tolerance of the target 'curve on or above vae's' (accuracy units)")
     p.add_argument("--live-bag", type=Path, default=None,
                    help="recorded live run: append per-robot metrics over time to the report")
     return p
@@ -283,12 +329,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         result = run(samples, methods, float(manifest.get("size_m", 30.0)), n_panels=args.n_panels)
         summary = summarize(result, seed=args.seed)
-        check = target_check(result, summary, args.no_worse_tol, seed=args.seed)
+        check = target_check(result, summary, args.default_method, args.no_worse_tol, seed=args.seed)
         report.write_offline_report(args.out, result, summary, mean_curves(result), check,
                                     command=command, dataset=str(args.data), split=args.split,
                                     split_seeds=split_seeds, manifest=manifest,
-                                    size_m=float(manifest.get("size_m", 30.0)))
-        print(f"target check: {'PASS' if check['passed'] else 'FAIL'} ({check['reason']})")
+                                    size_m=float(manifest.get("size_m", 30.0)), seed=args.seed)
+        print(f"target check ({check['default_method']}): {'PASS' if check['passed'] else 'FAIL'} "
+              f"({check['reason']})")
     if args.live_bag is not None:
         from ctramp_inference.evaluation import live
         try:

@@ -5,7 +5,7 @@ import csv
 import json
 import math
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Optional, Sequence
 
 import matplotlib
 
@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ctramp_inference import metrics as M  # noqa: E402
-from ctramp_inference.evaluation.analysis import per_env  # noqa: E402
+from ctramp_inference.evaluation.analysis import SAME_CELLS_METRICS, per_env, same_cells_comparison  # noqa: E402
 
 REPORT_NAME = "benchmark.md"
 LIVE_BEGIN, LIVE_END = "<!-- live:begin -->", "<!-- live:end -->"
@@ -24,6 +24,11 @@ METRIC_LABELS = {
     "terrain_mae_m": "terrain MAE [m]", "region_precision": "region prec.",
     "region_recall": "region rec.", "predict_ms": "predict [ms] (median)",
 }
+LOWER_IS_BETTER = ("terrain_mae_m", "predict_ms")
+UPPER_BOUNDS = ("oracle",)   # not ranked: it is handed the ground truth
+# a nearest_same_cells row fills its method's cells, so these columns only repeat the method's
+# (predict_ms leaves out the network call that chose the cells): it is ranked on the others
+SAME_AS_METHOD = ("information_gain", "region_precision", "region_recall", "predict_ms")
 DEFINITIONS = """\
 Definitions (ctramp_inference.metrics): H_N = cells known in the observer's input, predicted cells =
 input unknown and filled by the method, P_N = H_N + predicted, E_N = all cells.
@@ -36,6 +41,8 @@ share of predicted cells inside what the peer observed (target known & input unk
 recall = share of that region predicted. The thesis's I and A reward filling everything: a nearest
 fill of every unknown cell gains more information than the oracle (peer-observed cells filled with
 ground truth) at high A, because most cells are gentle terrain; read all columns together.
+nearest_same_cells[M] = the nearest fill kept on M's predicted cells, curve thresholds on M's
+confidence, so each of its points covers the same cells as M's point at that threshold.
 Curves: predicted cells kept only where confidence >= tau, tau in 0..1 (21 steps), averaged over
 samples; "curve above" = the best accuracy at information gain >= g is at least the reference's
 (minus the tolerance) for every g the reference reaches."""
@@ -55,40 +62,94 @@ def _cell(stat: dict[str, float], n_envs: int = 0) -> str:
     return f"{_fmt(stat['mean'])} [{_fmt(stat['lo'])}, {_fmt(stat['hi'])}]{note}"
 
 
-def summary_table(summary: dict[str, Any], methods: dict[str, Any], n_envs: int = 0) -> str:
-    cols = list(M.METRIC_NAMES) + ["predict_ms"]
-    lines = ["| method | status | " + " | ".join(METRIC_LABELS[c] for c in cols) + " |",
-             "|---|---|" + "---|" * len(cols)]
+TABLE_COLUMNS = list(M.METRIC_NAMES) + ["predict_ms"]
+
+
+def table_rows(methods: dict[str, Any], references: dict[str, str]) -> list[tuple[str, str]]:
+    """(row name, status) in table order: each learned method followed by its nearest_same_cells."""
+    by_method = {m: ref for ref, m in references.items()}
+    rows = []
     for name, m in methods.items():
-        if m.status == "ok" and name in summary:
-            vals = [_cell(summary[name][c], n_envs if c != "predict_ms" else 0) for c in cols]
+        rows.append((name, m.status))
+        if name in by_method:
+            rows.append((by_method[name], "ok"))
+    return rows
+
+
+def best_per_column(summary: dict[str, Any], rows: Sequence[str],
+                    references: dict[str, str]) -> dict[str, list[str]]:
+    """Column -> the rows with the best mean (ties at 3 decimals all named); the oracle is not
+    ranked, a nearest_same_cells row only on the columns where it can differ from its method."""
+    best: dict[str, list[str]] = {}
+    for col in TABLE_COLUMNS:
+        vals = {}
+        for name in rows:
+            if name in UPPER_BOUNDS or name not in summary or (name in references and col in SAME_AS_METHOD):
+                continue
+            v = summary[name][col]["mean"]
+            if v is not None and math.isfinite(v):
+                vals[name] = round(-v if col in LOWER_IS_BETTER else v, 3)
+        if vals:
+            top = max(vals.values())
+            best[col] = [n for n, v in vals.items() if v == top]
+    return best
+
+
+def summary_table(summary: dict[str, Any], methods: dict[str, Any], n_envs: int = 0,
+                  references: Optional[dict[str, str]] = None) -> str:
+    """Markdown table, best mean of each column in bold, then a line naming the best per column."""
+    references = references or {}
+    rows = table_rows(methods, references)
+    best = best_per_column(summary, [r for r, _ in rows], references)
+    lines = ["| method | status | " + " | ".join(METRIC_LABELS[c] for c in TABLE_COLUMNS) + " |",
+             "|---|---|" + "---|" * len(TABLE_COLUMNS)]
+    for name, status in rows:
+        if status == "ok" and name in summary:
+            vals = [_cell(summary[name][c], n_envs if c != "predict_ms" else 0) for c in TABLE_COLUMNS]
+            vals = [f"**{v}**" if name in best.get(c, ()) else v for v, c in zip(vals, TABLE_COLUMNS)]
         else:
-            vals = ["-"] * len(cols)
-        lines.append(f"| {name} | {m.status} | " + " | ".join(vals) + " |")
+            vals = ["-"] * len(TABLE_COLUMNS)
+        lines.append(f"| {name} | {status} | " + " | ".join(vals) + " |")
+    lines += ["", "Best per column (bold; means; the oracle is an upper bound and not ranked; a "
+              "nearest_same_cells row is ranked only where it can differ from its method): "
+              + "; ".join(f"{METRIC_LABELS[c]}: {', '.join(best[c])}" for c in TABLE_COLUMNS if c in best)]
+    return "\n".join(lines)
+
+
+def same_cells_table(result: Any, summary: dict[str, Any], seed: int = 0) -> str:
+    """Each learned method against the nearest fill of its own predicted cells (paired over envs)."""
+    comp = same_cells_comparison(result, seed)
+    if not comp:
+        return "No learned method ran, so there is no nearest_same_cells reference."
+    head = " | ".join(f"{METRIC_LABELS[m]}: method / nearest / paired diff" for m in SAME_CELLS_METRICS)
+    lines = [f"| method | {head} |", "|---|" + "---|" * len(SAME_CELLS_METRICS)]
+    for ref, method in result.references.items():
+        cells = []
+        for metric in SAME_CELLS_METRICS:
+            d = comp[method][metric]
+            cells.append(f"{_fmt(summary[method][metric]['mean'])} / {_fmt(summary[ref][metric]['mean'])} / "
+                         f"{_fmt(d['mean'], 4)} [{_fmt(d['lo'], 4)}, {_fmt(d['hi'], 4)}]")
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
 def target_section(check: dict[str, Any]) -> str:
+    """Issue 13's targets for the default model, one PASS/FAIL line with its numbers each."""
     verdict = "PASS" if check["passed"] else "FAIL"
-    out = [f"**Target check: {verdict}** - VAE+CL information gain >= 1.5x the baseline VAE's with "
-           "accuracy no worse, region precision no worse, and an accuracy-information-gain curve "
-           f"above every non-learned reference. ({check['reason']})", ""]
-    crit = check.get("criteria", {})
-    if "information_gain_ratio" in crit:
-        c = crit["information_gain_ratio"]
-        out.append(f"- information gain ratio VAE+CL / VAE = {_fmt(c['value'], 2)} "
-                   f"(required >= {c['required']}): {'pass' if c['passed'] else 'FAIL'}")
-    for metric in ("accuracy", "region_precision"):
-        key = f"{metric}_no_worse"
-        if key in crit:
-            c, d = crit[key], crit[key]["diff"]
-            out.append(f"- {metric} VAE+CL - VAE (paired over {d['n_envs']} envs) = "
-                       f"{_fmt(d['mean'], 4)} [{_fmt(d['lo'], 4)}, {_fmt(d['hi'], 4)}], "
-                       f"needs >= -{c['tol']}: {'pass' if c['passed'] else 'FAIL'}")
-    if "curve_above_references" in crit:
-        per = crit["curve_above_references"]["per_reference"]
-        out.append("- curve above " + ", ".join(
-            f"{r}: {'yes' if ok else 'NO'}" for r, ok in per.items()))
+    d, ref = check["default_method"], check["reference"]
+    out = [f"**Target check (issue 13), default model `{d}`: {verdict}** ({check['reason']})", "",
+           f"On the cells `{d}` predicts, against `{ref}` (the nearest fill of exactly those cells) "
+           "and the baseline `vae`; decided on the means over environments, paired differences "
+           "(method - other) with 95% intervals in brackets.", ""]
+    for c in check["criteria"].values():
+        line = f"- {'PASS' if c['passed'] else 'FAIL'}: {c['summary']}"
+        d_ = c.get("paired_diff")
+        if d_ and c.get("evaluable"):
+            line += (f" (paired diff {_fmt(d_['mean'], 4)} [{_fmt(d_['lo'], 4)}, {_fmt(d_['hi'], 4)}], "
+                     f"{d_['n_envs']} envs)")
+        out.append(line)
+    if check.get("ctramp_vs_raster"):
+        out += ["", check["ctramp_vs_raster"]]
     return "\n".join(out)
 
 
@@ -109,10 +170,21 @@ def plot_per_env(path: Path, rows: Sequence[dict[str, Any]], methods: Sequence[s
     plt.close(fig)
 
 
-def plot_curves(path: Path, curves: dict[str, M.Curve]) -> None:
+def plot_curves(path: Path, curves: dict[str, M.Curve], references: Optional[dict[str, str]] = None) -> None:
+    """One line per method; a nearest_same_cells curve dashed in its method's colour."""
+    references = references or {}
     fig, ax = plt.subplots(figsize=(6.5, 5))
+    colours: dict[str, Any] = {}
     for name, c in curves.items():
-        ax.plot(c.information_gain, c.accuracy_predicted, marker=".", label=name)
+        if name in references:
+            continue
+        (line,) = ax.plot(c.information_gain, c.accuracy_predicted, marker=".", label=name)
+        colours[name] = line.get_color()
+    for ref, method in references.items():
+        if ref in curves:
+            c = curves[ref]
+            ax.plot(c.information_gain, c.accuracy_predicted, ls="--", lw=1, color=colours.get(method),
+                    label=ref)
     ax.set_xlabel("information gain (cells kept with confidence >= tau)")
     ax.set_ylabel("accuracy over predicted cells")
     ax.grid(alpha=0.3)
@@ -168,13 +240,13 @@ def _jsonable(v: Any) -> Any:
 def write_offline_report(out: Path, result: Any, summary: dict[str, Any],
                          curves: dict[str, M.Curve], check: dict[str, Any], *, command: str,
                          dataset: str, split: str, split_seeds: Sequence[int],
-                         manifest: dict[str, Any], size_m: float) -> Path:
+                         manifest: dict[str, Any], size_m: float, seed: int = 0) -> Path:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     ok = [n for n, m in result.methods.items() if m.status == "ok"]
     envs = sorted({s.env_seed for s in result.samples})
     plot_per_env(out / "per_env_info_gain_accuracy.png", result.rows, ok)
-    plot_curves(out / "accuracy_vs_information_gain.png", curves)
+    plot_curves(out / "accuracy_vs_information_gain.png", curves, result.references)
     plot_panels(out / "sample_panels.png", result.samples, result.predictions, size_m)
     i_max = max([float(np.nanmax(c.information_gain, initial=0.0)) for c in curves.values()] + [0.0])
     aucs = {n: M.curve_auc(c, i_max) for n, c in curves.items()}
@@ -189,6 +261,10 @@ def write_offline_report(out: Path, result: Any, summary: dict[str, Any],
         "generator_version": manifest.get("generator_version"),
         "n_envs": len(envs), "n_samples": len(result.samples), "env_seeds": envs,
         "methods": {n: {"status": m.status, "detail": m.detail} for n, m in result.methods.items()},
+        "same_cells_references": {ref: {"method": m, "status": "ok",
+                                        "detail": f"nearest fill kept on the cells {m} predicted"}
+                                  for ref, m in result.references.items()},
+        "vs_nearest_same_cells": same_cells_comparison(result, seed),
         "summary": summary, "target_check": check, "curve_auc": aucs,
         "curves": {n: {"thresholds": c.thresholds, "information_gain": c.information_gain,
                        "accuracy": c.accuracy, "accuracy_predicted": c.accuracy_predicted}
@@ -209,7 +285,12 @@ def write_offline_report(out: Path, result: Any, summary: dict[str, Any],
         "",
         target_section(check), "",
         "## Results", "",
-        summary_table(summary, result.methods, len(envs)), "",
+        summary_table(summary, result.methods, len(envs), result.references), "",
+        "## Against a nearest fill of the same cells", "",
+        "Each learned method M against `nearest_same_cells[M]`: the nearest-known-height fill kept "
+        "only on the cells M predicted in the same sample (obstacles by the nearest reference's "
+        "height rule), means over environments and the paired difference M - nearest [95% CI].", "",
+        same_cells_table(result, summary, seed), "",
     ]
     if missing:
         md += ["Not evaluated (reported, not skipped): " + "; ".join(missing), ""]
