@@ -1,10 +1,13 @@
 """Median seconds per training step of the ``cpu`` preset (CTrAMP and each VAE ensemble).
 
 Run: .venv/bin/python benchmarks/bench_train_step.py [--config cpu] [--steps 7] [--bf16]
-     [--ctramp-batch 64] [--vae-batch 32]
-Times forward + backward + AdamW step on random synthetic batches at the preset's map size
-(2 threads), after 2 warm-up steps, and prints the median / min of ``--steps`` runs and how many
-steps / samples fit in 10 minutes.
+     [--ctramp-batch 64] [--vae-batch 32] [--only vae_cl fill_residual] [--data data/dataset]
+Times forward + backward + AdamW step at the preset's map size (2 threads), after 2 warm-up
+steps, and prints the median / min of ``--steps`` runs, the time per phase (each network's
+forward, the loss, backward + AdamW) and samples/s. With ``--data`` the batch is a real one from
+the train split and the DataLoader's time per batch (what ctramp-train pays: resampling,
+rasterising, the fill_residual pre-fills) is measured and included in samples/s; without it the
+batches are synthetic.
 
 Under torchrun the model is wrapped in DistributedDataParallel and the CLIP loss gathers over
 ranks, as in ctramp-train, so the two launches compare side by side (the per-rank batch is the
@@ -15,11 +18,13 @@ given one):
 from __future__ import annotations
 
 import argparse
+import contextlib
 import statistics
 import time
 
 import numpy as np
 import torch
+from torch.utils.data import DataLoader
 
 from ctramp_inference.models.clip import clamp_logit_scale_, clip_loss, param_groups
 from ctramp_inference.models.ensemble import ensemble_loss
@@ -28,7 +33,9 @@ from ctramp_inference.tokenizer import tokenize_batch
 from ctramp_inference.training import distributed
 from ctramp_inference.training.distributed import gather_with_grad, unwrap
 from ctramp_inference.training.configs import load_preset
-from ctramp_inference.training.train import build_ctramp, build_ensemble, ensemble_inputs
+from ctramp_inference.models.prefill import prefill_channels
+from ctramp_inference.training.datasets import TripletDataset
+from ctramp_inference.training.train import STAGES, build_ctramp, build_ensemble, ensemble_inputs
 
 
 def fake_batch(b: int, cells: int, rng: np.random.Generator) -> dict:
@@ -44,6 +51,59 @@ def fake_batch(b: int, cells: int, rng: np.random.Generator) -> dict:
     t = torch.from_numpy
     return {"input_height": t(inp), "target_height": t(tgt), "gt_obstacle": t(obstacle), "height": t(inp),
             "tokens": t(tokens), "attention_mask": t(mask), "raster": t(raster)}
+
+
+class PhaseTimer:
+    """Wall time per phase of a step (forward, loss, backward) and per network forward (hooks)."""
+
+    def __init__(self, model: torch.nn.Module) -> None:
+        self.totals: dict[str, float] = {}
+        nets = dict(model.networks())
+        if getattr(model, "trajectory_encoder", None) is not None:
+            nets["trajectory_encoder"] = model.trajectory_encoder
+        for name, net in nets.items():
+            net.register_forward_pre_hook(lambda *_a, n=name: self._start(f"fwd {n}"))
+            net.register_forward_hook(lambda *_a, n=name: self._stop(f"fwd {n}"))
+        self._t0: dict[str, float] = {}
+
+    def _start(self, key: str) -> None:
+        self._t0[key] = time.perf_counter()
+
+    def _stop(self, key: str) -> None:
+        self.totals[key] = self.totals.get(key, 0.0) + time.perf_counter() - self._t0.pop(key)
+
+    @contextlib.contextmanager
+    def __call__(self, key: str):
+        self._start(key)
+        try:
+            yield
+        finally:
+            self._stop(key)
+
+    def report(self, n_steps: int) -> str:
+        return "per step: " + ", ".join(f"{k} {v / n_steps * 1000:.0f} ms" for k, v in self.totals.items())
+
+
+def _triplets(data: str, stage: str, preset, model) -> TripletDataset:
+    return TripletDataset(data, "train", preset.map_cells, limit=2048, prefill=model.cfg.joint,
+                          obstacle_threshold_m=model.cfg.observed_obstacle_threshold_m)
+
+
+def real_batch(data: str, stage: str, b: int, preset, model) -> dict:
+    ds = _triplets(data, stage, preset, model)
+    return next(iter(DataLoader(ds, batch_size=b, shuffle=True, generator=torch.Generator().manual_seed(0))))
+
+
+def loader_seconds(data: str, stage: str, b: int, preset, n: int) -> float:
+    """Median seconds to draw one shuffled train batch from the real dataset (ctramp-train's loader)."""
+    ds = _triplets(data, stage, preset, build_ensemble(preset, stage))
+    it = iter(DataLoader(ds, batch_size=b, shuffle=True, generator=torch.Generator().manual_seed(0)))
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        next(it)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
 
 
 def time_steps(step, n: int) -> list[float]:
@@ -64,15 +124,16 @@ def main() -> None:
     ap.add_argument("--bf16", action="store_true")
     ap.add_argument("--ctramp-batch", type=int, default=None)
     ap.add_argument("--vae-batch", type=int, default=None)
-    ap.add_argument("--only", default=None, help="ctramp, vae, vae_cl or vae_traj_raster")
+    ap.add_argument("--only", nargs="+", default=None, help="stages: ctramp vae vae_cl vae_traj_raster fill_residual")
+    ap.add_argument("--data", default=None, help="dataset dir: time the real train-split loader and use real batches")
     args = ap.parse_args()
     preset = load_preset(args.config)
     torch.set_num_threads(preset.num_threads)
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
     info, dev = distributed.init("cpu")
-    for stage in ("ctramp", "vae", "vae_cl", "vae_traj_raster"):
-        if args.only and stage != args.only:
+    for stage in STAGES:
+        if args.only and stage not in args.only:
             continue
         if stage == "ctramp":
             b = args.ctramp_batch or preset.ctramp_train.batch_size
@@ -91,21 +152,27 @@ def main() -> None:
                 clamp_logit_scale_(unwrap(model))
                 distributed.any_rank(False, dev)  # the loop's per-step time-budget check
         else:
-            b = args.vae_batch or preset.vae_train.batch_size
+            b = args.vae_batch or preset.stage_train(stage).batch_size
             model = build_ensemble(preset, stage).train()
-            batch = fake_batch(b, preset.map_cells, rng)
+            batch = real_batch(args.data, stage, b, preset, model) if args.data else fake_batch(b, preset.map_cells, rng)
+            if stage == "fill_residual" and "prefill" not in batch:
+                batch["prefill"] = torch.stack([torch.from_numpy(prefill_channels(
+                    h.numpy(), np.zeros((0, 2)), preset.size_m)) for h in batch["input_height"]])
             opt = torch.optim.AdamW(param_groups(model, 1e-5), lr=1e-3)
             x, kw = ensemble_inputs(batch, stage, dev)
+            phases = PhaseTimer(model)
             model = distributed.wrap(model, info, dev)
 
             def step() -> None:
-                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=args.bf16):
+                with phases("forward"), torch.autocast("cpu", dtype=torch.bfloat16, enabled=args.bf16):
                     out = model(x, **kw)
-                loss, _ = ensemble_loss(out, batch["input_height"], batch["target_height"], batch["gt_obstacle"],
-                                        unwrap(model).cfg)
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
+                with phases("loss"):
+                    loss, _ = ensemble_loss(out, batch["input_height"], batch["target_height"], batch["gt_obstacle"],
+                                            unwrap(model).cfg)
+                with phases("backward+AdamW"):
+                    opt.zero_grad()
+                    loss.backward()
+                    opt.step()
                 distributed.any_rank(False, dev)
         times = time_steps(step, args.steps)
         med = statistics.median(times)
@@ -113,9 +180,13 @@ def main() -> None:
         if not info.is_main:
             continue
         launch = f"torchrun W={info.world_size}" if info.enabled else "plain"
+        load_s = loader_seconds(args.data, stage, b, preset, args.steps) if args.data and stage != "ctramp" else 0.0
         print(f"{launch:12s} {stage:16s} batch {b:3d} cells {preset.map_cells} bf16={args.bf16}: median {med:.3f} s/step "
               f"(min {min(times):.3f}, {args.steps} runs), {n_params / 1e6:.2f} M params, "
-              f"10 min = {600 / med:.0f} steps = {600 / med * b:.0f} samples", flush=True)
+              f"{b / (med + load_s):.1f} samples/s incl. data loading {load_s:.3f} s/batch, "
+              f"10 min = {600 / (med + load_s):.0f} steps", flush=True)
+        if stage != "ctramp":
+            print("    " + phases.report(args.steps + 2), flush=True)
     distributed.close()
 
 

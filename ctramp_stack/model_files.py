@@ -2,7 +2,7 @@
 
 A ``--params`` file may select ``method`` for the inference nodes (all of them, ``/**/inference``,
 or one, ``/robot2/inference``); run_stack checks the files of every method so selected, and of
-the node's default method (vae_cl) when a node is left on it. Plain Python (PyYAML, no rclpy).
+the node's default method (ctramp_common.constants) when a node is left on it. Plain Python (PyYAML, no rclpy).
 """
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import yaml
 
-DEFAULT_METHOD = "vae_cl"   # the inference node's default `method`
+from ctramp_common.constants import DEFAULT_PREDICTION_METHOD as DEFAULT_METHOD  # the node's default `method`
 NODE_NAME = "inference"
 
 

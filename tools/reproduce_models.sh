@@ -1,21 +1,47 @@
 #!/usr/bin/env bash
-# The exact pipeline behind the weights shipped in models/ (see models/README.md).
-# About 2 h on this 2-core machine: ~30 min training data, ~25 min test data, ~70 min training.
+# The exact pipeline behind every weight file shipped in models/ (see models/README.md), in order.
+# On this 2-core CPU: ~40 min training environments, ~6 min test environments, ~15 min shards,
+# ~55 min fill_residual, ~70 min the three thesis-variant ensembles + CTrAMP, ~25 min the 2D baseline.
+# Every step is seeded; CPU kernels make the result deterministic for a given machine and thread count.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 B=.venv/bin
-# 1. environments: training/validation seeds 0..106 (120 s each), unseen test seeds 1,000,000..1,000,199
-$B/ctramp-generate-dataset --out data/bags --seeds 0:107 --workers 2 --sim-seconds 120
+
+# 1. environments: seeds 0..339 (120 s each) for training/validation, unseen test seeds 1,000,000..1,000,199
+$B/ctramp-generate-dataset --out data/bags --seeds 0:340 --workers 2 --sim-seconds 120
 $B/ctramp-generate-dataset --out data/bags_test --seeds 1000000:1000200 --workers 2 --sim-seconds 60
-# 2. shards: train/val with 4 rotations; test with one rotation (one sample per environment is used)
+
+# 2. shards: train/val with 4 rotations (val = seeds ending in 9); test with one rotation
 $B/ctramp-build-dataset --bags data/bags --out data/dataset --cells 128 --val-seeds ends-in-9
 $B/ctramp-build-dataset --bags data/bags_test --out data/dataset_test --cells 128 --rotations 0
-# 3. CTrAMP, then the three map-completion ensembles (cpu preset, time-budgeted)
-$B/ctramp-train --config cpu --data data/dataset --out runs/cpu --stage all
+#    the thesis-variant models below were trained on the first 107 environments only
+$B/ctramp-build-dataset --bags $(seq -f "data/bags/env_%06g" 0 106) --out data/dataset_107 --cells 128 \
+    --val-seeds ends-in-9
+
+# 3. fill_residual, the default model: 300+ environments, cosine schedule, early stopping on val
+$B/ctramp-train --config cpu --data data/dataset --out runs/fill_residual --stage fill_residual
+rm -rf models/fill_residual && cp -r runs/fill_residual/models/fill_residual models/
+
+# 4. CTrAMP, then the thesis's baseline VAE, VAE+CL and the raster reference (cpu preset, time-budgeted)
+$B/ctramp-train --config cpu --data data/dataset_107 --out runs/cpu --stage ctramp
+$B/ctramp-train --config cpu --data data/dataset_107 --out runs/cpu --stage vae_cl
+$B/ctramp-train --config cpu --data data/dataset_107 --out runs/cpu --stage vae_traj_raster
+$B/ctramp-train --config cpu --data data/dataset_107 --out runs/cpu_vae_1epoch --stage vae --epochs 1 --max-minutes 45
 rm -rf models/ctramp.json models/ctramp.safetensors models/vae models/vae_cl models/vae_traj_raster
-cp -r runs/cpu/models/. models/
-# 4. evaluation
+cp runs/cpu/models/ctramp.json runs/cpu/models/ctramp.safetensors models/
+cp -r runs/cpu/models/vae_cl runs/cpu/models/vae_traj_raster runs/cpu_vae_1epoch/models/vae models/
+
+# 5. the 2D floor-plan baseline (ctramp_floorplan, models/baseline_2d/README.md)
+#    the config's 30-min budget stops the first invocation; the second resumes it to 58 min in all
+$B/ctramp-generate-2d --config cpu --out data/floorplan2d
+$B/ctramp-train-2d --config cpu --data data/floorplan2d --out runs/baseline_2d
+$B/ctramp-train-2d --config cpu --data data/floorplan2d --out runs/baseline_2d --resume --max-minutes 58
+rm -rf models/baseline_2d && mkdir -p models/baseline_2d && cp runs/baseline_2d/model/baseline_2d.* models/baseline_2d/
+$B/ctramp-benchmark-2d --data data/floorplan2d --model models/baseline_2d --out results/baseline_2d
+
+# 6. the regression fixture, then evaluation (results/ is rewritten only with --out results)
+$B/python tools/make_regression_set.py --data data/dataset_test --n-envs 40
 $B/ctramp-eval-retrieval --model-dir models --data data/dataset_test --split test --pool-size 1000 \
     --out results/retrieval.json
 $B/ctramp-benchmark --data data/dataset_test --split test --train-data data/dataset --model-dir models \

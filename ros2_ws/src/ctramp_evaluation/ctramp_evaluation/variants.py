@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-DEFAULT_METHOD = "vae_cl"   # the inference node's default `method` parameter
+from ctramp_common.constants import DEFAULT_PREDICTION_METHOD as DEFAULT_METHOD  # the node's default `method`
 MODEL_METHODS = {"vae": "vae", "default": DEFAULT_METHOD, "raster": "vae_traj_raster"}
 GOAL_VARIANTS = ("own", "nearest", "vae", "default", "raster", "map_share")
 EXPLORE_VARIANTS = ("nearest_frontier", "predicted", "map_share")

@@ -27,3 +27,14 @@ ensemble:
   observed_obstacle_threshold_m: 0.5
   finetune_trajectory: false
 vae_train: {batch_size: 32, lr: 1.0e-3, weight_decay: 1.0e-5, epochs: 100, max_minutes: 14.0, warmup_steps: 0, grad_clip: 1.0}
+# fill_residual (the default model, models/README.md): one network, four heads, over the pre-fills
+# of models/prefill.py. Rare-class obstacle loss (weighted BCE + soft Dice), L1 terrain (the metric
+# is an MAE), learned obstacle tops; cosine schedule, validation every 250 steps on 1,024 fixed val
+# samples, early stopping after 4 rounds without a better val loss; decision thresholds set on val
+# after training (training/calibration.py).
+ensemble_overrides:
+  fill_residual: {widths: [24, 48, 96], dice_weight: 1.0, terrain_loss: l1, obstacle_top_weight: 1.0}
+vae_train_overrides:
+  fill_residual: {lr: 2.0e-3, schedule: cosine, warmup_steps: 100, max_steps: 3000, min_lr_frac: 0.05,
+                  val_every_steps: 250, val_samples: 1024, patience: 4, epochs: 100, max_minutes: 55.0,
+                  calibrate: true}

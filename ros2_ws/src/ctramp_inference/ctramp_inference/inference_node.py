@@ -31,6 +31,7 @@ from ctramp_inference.windowing import GridGeometry, grid_problem, predict_windo
 from ctramp_relay.trajectory_receiver import PeerTrajectoryReceiver
 from ctramp_mapping.layers import ObstacleConfig, height_occupancy, obstacle_grid
 from ctramp_common.conversions import heightmap_from_msg, heightmap_to_msg, occupancy_grid_msg
+from ctramp_common.constants import DEFAULT_PREDICTION_METHOD as DEFAULT_METHOD
 from ctramp_common.qos import MAP_QOS, PEER_QOS
 from ctramp_msgs.msg import HeightMap, PeerTrajectoryUpdate
 from nav_msgs.msg import OccupancyGrid
@@ -45,8 +46,9 @@ class InferenceNode(Node):
         d = self.declare_parameter
         d("robot_id", "robot1", ParameterDescriptor(description="this (observer) robot's id"))
         d("model_dir", "models", ParameterDescriptor(description="directory of the trained weights"))
-        d("method", "vae_cl", ParameterDescriptor(
-            description="predictor: vae_cl (CTrAMP + VAEs), vae (baseline) or vae_traj_raster"))
+        d("method", DEFAULT_METHOD, ParameterDescriptor(
+            description="predictor: fill_residual (residual over a nearest fill), vae_cl (CTrAMP + VAEs, "
+                        "the thesis), vae (baseline) or vae_traj_raster"))
         d("min_period_s", 0.25, ParameterDescriptor(
             description="[s] at most one prediction per period; newer inputs replace pending ones"))
         d("min_peer_points", 5, ParameterDescriptor(

@@ -1,6 +1,6 @@
 """Map predictor: a trained ensemble behind the API of docs/dataset_format.md.
 
-    predictor = MapPredictor.load("runs/cpu/models", method="vae_cl")   # or "vae", "vae_traj_raster"
+    predictor = MapPredictor.load("runs/cpu/models", method="fill_residual")   # or vae, vae_cl, vae_traj_raster
     pred = predictor.predict(height, peer_traj_xy)   # height (C, C) float32 [m] NaN unknown, any C
     pred.height, pred.obstacle_prob, pred.confidence, pred.predicted_mask   # all (C, C)
 
@@ -23,6 +23,7 @@ from ctramp_inference.models.bundle import load_ensemble, required_files
 from ctramp_inference.models.ensemble import MapCompletionEnsemble, combine_prediction
 from ctramp_inference.models.inputs import (HEIGHT_SCALE_M, map_channels, rasterize_trajectory, resample_field,
                                             resample_height)
+from ctramp_inference.models.prefill import prefill_channels
 from ctramp_inference.models.serialization import ModelLoadError
 from ctramp_inference.tokenizer import tokenize
 
@@ -60,6 +61,10 @@ class MapPredictor:
         return self.cfg.method
 
     def _inputs(self, height_s: np.ndarray, traj: np.ndarray) -> tuple[torch.Tensor, dict]:
+        if self.method == "fill_residual":
+            x = torch.from_numpy(prefill_channels(height_s, traj, self.cfg.size_m,
+                                                  self.cfg.observed_obstacle_threshold_m))[None]
+            return x.to(self.device), {}
         x = map_channels(torch.from_numpy(height_s)[None])  # (1, 2, S, S), finite
         if self.method == "vae_traj_raster":
             raster = rasterize_trajectory(traj, self.cfg.map_cells, self.cfg.size_m)
@@ -85,12 +90,16 @@ class MapPredictor:
         height_s = resample_height(height, self.cfg.map_cells)
         x, kwargs = self._inputs(height_s, traj)
         out = self.model(x, **kwargs)
-        obstacle_prob = torch.sigmoid(out["obstacle_logit"][0]).cpu().numpy()
+        obstacle_prob = torch.sigmoid(out["obstacle_logit"][0] + self.cfg.obstacle_logit_offset).cpu().numpy()
         region_prob = torch.sigmoid(out["region_logit"][0]).cpu().numpy()
         terrain_m = out["terrain"][0].cpu().numpy() * HEIGHT_SCALE_M
         obstacle_prob = np.clip(resample_field(obstacle_prob, cells_in), 0.0, 1.0)
         region_prob = np.clip(resample_field(region_prob, cells_in), 0.0, 1.0)
         terrain_m = resample_field(terrain_m, cells_in)
+        top_m = None
+        if "obstacle_top" in out:
+            top_m = resample_field(out["obstacle_top"][0].cpu().numpy() * HEIGHT_SCALE_M, cells_in)
         thr = self.region_threshold if region_threshold is None else region_threshold
-        h, obs, conf, mask = combine_prediction(height, obstacle_prob, region_prob, terrain_m, self.cfg, thr)
+        h, obs, conf, mask = combine_prediction(height, obstacle_prob, region_prob, terrain_m, self.cfg, thr,
+                                                obstacle_top_m=top_m)
         return Prediction(height=h, obstacle_prob=obs, confidence=conf, predicted_mask=mask)

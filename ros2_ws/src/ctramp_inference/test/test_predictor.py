@@ -13,7 +13,7 @@ from ctramp_inference.training.datasets import write_synthetic_dataset
 from ctramp_inference.training.train import main as train_main
 
 torch.set_num_threads(2)
-METHODS = ("vae", "vae_cl", "vae_traj_raster")
+METHODS = ("vae", "vae_cl", "vae_traj_raster", "fill_residual")
 
 
 @pytest.fixture(scope="module")

@@ -76,7 +76,7 @@ def test_train_all_stages_and_resume(dataset, tiny_config, tmp_path):
     assert main(["--config", str(tiny_config), "--data", str(dataset), "--out", str(out), "--stage", "vae",
                  "--epochs", "3", "--resume"]) == 0
     rows = list(csv.DictReader((out / "vae" / "metrics.csv").open()))
-    assert [int(r["epoch"]) for r in rows] == [1, 2, 3]
+    assert [float(r["epoch"]) for r in rows] == [1.0, 2.0, 3.0]
     assert int(rows[2]["step"]) > int(rows[1]["step"])
 
 

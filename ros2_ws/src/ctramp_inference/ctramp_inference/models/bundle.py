@@ -8,8 +8,10 @@
     <model_dir>/<method>/trajectory_encoder.safetensors   vae_cl only: the trajectory encoder the
                                              VAEs were trained with (a copy, so retraining CTrAMP
                                              never silently changes a trained vae_cl)
+    <model_dir>/fill_residual/network.safetensors   fill_residual: its one network (all four heads)
+                                             in place of obstacle/terrain.safetensors
 
-<method> is one of vae, vae_cl, vae_traj_raster.
+<method> is one of vae, vae_cl, vae_traj_raster, fill_residual.
 """
 from __future__ import annotations
 
@@ -27,7 +29,8 @@ def required_files(method: str = "vae_cl") -> list[str]:
     """Paths, relative to the model directory, that predicting with ``method`` reads."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    files = [f"{method}/ensemble.json", f"{method}/obstacle.safetensors", f"{method}/terrain.safetensors"]
+    stems = ("network",) if method == "fill_residual" else ("obstacle", "terrain")
+    files = [f"{method}/ensemble.json"] + [f"{method}/{stem}.safetensors" for stem in stems]
     if method == "vae_cl":
         files.append(f"{method}/trajectory_encoder.safetensors")
     return files
@@ -59,8 +62,8 @@ def load_ctramp(model_dir: str | Path) -> CTrAMP:
 
 def save_ensemble(model: MapCompletionEnsemble, model_dir: str | Path) -> Path:
     out = Path(model_dir) / model.cfg.method
-    save_weights(model.obstacle_vae, out / "obstacle.safetensors")
-    save_weights(model.terrain_vae, out / "terrain.safetensors")
+    for stem, net in model.networks().items():
+        save_weights(net, out / f"{stem}.safetensors")
     if model.trajectory_encoder is not None:
         save_weights(model.trajectory_encoder, out / "trajectory_encoder.safetensors")
     save_json({"kind": "ensemble", "format_version": FORMAT_VERSION, "config": model.cfg.to_dict()},
@@ -76,8 +79,8 @@ def load_ensemble(model_dir: str | Path, method: str) -> MapCompletionEnsemble:
     if cfg.method != method:
         raise ModelLoadError(f"{d / 'ensemble.json'}: holds method {cfg.method!r}, expected {method!r}")
     model = MapCompletionEnsemble(cfg)
-    load_weights_into(model.obstacle_vae, d / "obstacle.safetensors")
-    load_weights_into(model.terrain_vae, d / "terrain.safetensors")
+    for stem, net in model.networks().items():
+        load_weights_into(net, d / f"{stem}.safetensors")
     if model.trajectory_encoder is not None:
         load_weights_into(model.trajectory_encoder, d / "trajectory_encoder.safetensors")
     return model.eval()

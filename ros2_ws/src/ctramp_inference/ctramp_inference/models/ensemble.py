@@ -12,6 +12,12 @@ Methods (``EnsembleConfig.method``):
 - ``vae_cl``: the CTrAMP trajectory embedding (L2-normalised; frozen by default,
   ``finetune_trajectory`` to train it) is broadcast over both latents and concatenated.
 - ``vae_traj_raster``: the rasterized peer trajectory is a third input channel.
+- ``fill_residual`` (this project's default, not in the thesis): ONE network with four heads
+  (obstacle, region, terrain residual, obstacle-top residual) over seven input channels
+  (models/prefill.py: the map, a nearest-ground pre-fill, the nearest-obstacle pre-fill, the
+  distance to known cells, the distance to the peer trajectory and its raster). Terrain =
+  pre-fill + residual, so heights start at the classical fill and only move where the loss says;
+  obstacle tops are learned (terrain + ``obstacle_height_m`` + residual), not a constant.
 
 Losses use the target region R = unknown in input_height & known in target_height (obstacle,
 terrain), and all unknown input cells (region head).
@@ -32,11 +38,15 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ctramp_common.constants import DEFAULT_PREDICTION_METHOD
 from ctramp_inference.models.inputs import HEIGHT_SCALE_M
+from ctramp_inference.models.prefill import FILL_RESIDUAL_CHANNELS, GROUND_FILL_CHANNEL
 from ctramp_inference.models.trajectory_encoder import TrajectoryEncoder, TrajectoryEncoderConfig
 from ctramp_inference.models.vae import SkipVAE, VAEConfig, kl_divergence
 
-METHODS = ("vae", "vae_cl", "vae_traj_raster")
+METHODS = ("vae", "vae_cl", "vae_traj_raster", "fill_residual")
+DEFAULT_METHOD = DEFAULT_PREDICTION_METHOD   # what the inference node, run_stack and the evaluations load
+TERRAIN_LOSSES = ("mse", "l1")
 
 
 @dataclass
@@ -56,6 +66,10 @@ class EnsembleSettings:
     min_blob_area_m2: float = 0.3
     observed_obstacle_threshold_m: float = 0.5
     finetune_trajectory: bool = False
+    dice_weight: float = 0.0          # soft Dice on obstacles in the region, beside the weighted BCE
+    terrain_loss: str = "mse"         # "mse" (thesis) or "l1" (the metric is an MAE)
+    obstacle_top_weight: float = 0.0  # L1 on obstacle-top heights (fill_residual's 4th head)
+    obstacle_logit_offset: float = 0.0  # added before the sigmoid when predicting (training/calibration.py)
 
 
 @dataclass
@@ -69,6 +83,8 @@ class EnsembleConfig(EnsembleSettings):
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.terrain_loss not in TERRAIN_LOSSES:
+            raise ValueError(f"terrain_loss must be one of {TERRAIN_LOSSES}, got {self.terrain_loss!r}")
         if isinstance(self.trajectory, dict):
             self.trajectory = TrajectoryEncoderConfig(**self.trajectory)
         if self.method == "vae_cl" and self.trajectory is None:
@@ -78,7 +94,12 @@ class EnsembleConfig(EnsembleSettings):
 
     @property
     def in_channels(self) -> int:
-        return 3 if self.method == "vae_traj_raster" else 2
+        return {"vae_traj_raster": 3, "fill_residual": FILL_RESIDUAL_CHANNELS}.get(self.method, 2)
+
+    @property
+    def joint(self) -> bool:
+        """One network with all heads (fill_residual) instead of the thesis's two VAEs."""
+        return self.method == "fill_residual"
 
     @property
     def cond_dim(self) -> int:
@@ -97,8 +118,13 @@ class MapCompletionEnsemble(nn.Module):
     def __init__(self, cfg: EnsembleConfig) -> None:
         super().__init__()
         self.cfg = cfg
-        self.obstacle_vae = SkipVAE(cfg.vae_config(out_channels=2))  # obstacle, region logits
-        self.terrain_vae = SkipVAE(cfg.vae_config(out_channels=1))  # terrain / HEIGHT_SCALE_M
+        if cfg.joint:  # obstacle, region logits, terrain residual, obstacle-top residual
+            self.network = SkipVAE(cfg.vae_config(out_channels=4))
+            nn.init.zeros_(self.network.out[-1].weight)   # start exactly at the pre-fill
+            nn.init.zeros_(self.network.out[-1].bias)
+        else:
+            self.obstacle_vae = SkipVAE(cfg.vae_config(out_channels=2))  # obstacle, region logits
+            self.terrain_vae = SkipVAE(cfg.vae_config(out_channels=1))  # terrain / HEIGHT_SCALE_M
         self.trajectory_encoder = TrajectoryEncoder(cfg.trajectory) if cfg.method == "vae_cl" else None
         if self.trajectory_encoder is not None and not cfg.finetune_trajectory:
             self.trajectory_encoder.requires_grad_(False)
@@ -108,6 +134,12 @@ class MapCompletionEnsemble(nn.Module):
         if self.trajectory_encoder is not None and not self.cfg.finetune_trajectory:
             self.trajectory_encoder.eval()  # frozen: no dropout, fixed embedding
         return self
+
+    def networks(self) -> dict[str, nn.Module]:
+        """The map networks by their file stem in the model directory (models/bundle.py)."""
+        if self.cfg.joint:
+            return {"network": self.network}
+        return {"obstacle": self.obstacle_vae, "terrain": self.terrain_vae}
 
     def trajectory_embedding(self, tokens: torch.Tensor, attention_mask: torch.Tensor) -> torch.Tensor:
         with torch.set_grad_enabled(self.cfg.finetune_trajectory and torch.is_grad_enabled()):
@@ -121,6 +153,12 @@ class MapCompletionEnsemble(nn.Module):
             if tokens is None or attention_mask is None:
                 raise ValueError("method 'vae_cl' needs trajectory tokens and attention mask")
             cond = self.trajectory_embedding(tokens, attention_mask)
+        if self.cfg.joint:
+            out, mu, lv = self.network(x, cond)
+            terrain = x[:, GROUND_FILL_CHANNEL] + out[:, 2]
+            top = terrain + self.cfg.obstacle_height_m / HEIGHT_SCALE_M + out[:, 3]
+            return {"obstacle_logit": out[:, 0].float(), "region_logit": out[:, 1].float(),
+                    "terrain": terrain.float(), "obstacle_top": top.float(), "mu": (mu,), "logvar": (lv,)}
         obs, mu1, lv1 = self.obstacle_vae(x, cond)
         ter, mu2, lv2 = self.terrain_vae(x, cond)
         return {"obstacle_logit": obs[:, 0].float(), "region_logit": obs[:, 1].float(),
@@ -137,18 +175,41 @@ def ensemble_loss(out: dict, input_height: torch.Tensor, target_height: torch.Te
     w = torch.where(obstacle > 0.5, cfg.obstacle_weight, 1.0) * region.float()
     bce = F.binary_cross_entropy_with_logits(out["obstacle_logit"], obstacle, reduction="none")
     obstacle_loss = (w * bce).sum() / w.sum().clamp_min(1.0)
+    parts: dict[str, float] = {"obstacle_wbce": float(obstacle_loss.detach())}
+    if cfg.dice_weight > 0:
+        dice = soft_dice_loss(torch.sigmoid(out["obstacle_logit"]), obstacle, region)
+        parts["obstacle_dice"] = float(dice.detach())
+        obstacle_loss = obstacle_loss + cfg.dice_weight * dice
     terrain_cells = (region & (obstacle < 0.5)).float()
     target_scaled = torch.nan_to_num(target_height.float(), nan=0.0) / HEIGHT_SCALE_M
-    sq = (out["terrain"] - target_scaled).pow(2)
-    terrain_loss = (sq * terrain_cells).sum() / terrain_cells.sum().clamp_min(1.0)
+    err = out["terrain"] - target_scaled
+    per_cell = err.abs() if cfg.terrain_loss == "l1" else err.pow(2)
+    terrain_loss = (per_cell * terrain_cells).sum() / terrain_cells.sum().clamp_min(1.0)
+    top_loss = torch.zeros((), device=terrain_loss.device)
+    if cfg.obstacle_top_weight > 0 and "obstacle_top" in out:
+        top_cells = (region & (obstacle > 0.5)).float()
+        top_loss = ((out["obstacle_top"] - target_scaled).abs() * top_cells).sum() / top_cells.sum().clamp_min(1.0)
+        parts["obstacle_top_l1"] = float(top_loss.detach())
     region_bce = F.binary_cross_entropy_with_logits(out["region_logit"], target_known.float(), reduction="none")
     region_loss = (region_bce * unknown.float()).sum() / unknown.float().sum().clamp_min(1.0)
     kl = sum(kl_divergence(m, lv) for m, lv in zip(out["mu"], out["logvar"]))
     total = (obstacle_loss + cfg.terrain_weight * terrain_loss + cfg.region_weight * region_loss
-             + cfg.kl_weight * kl)
-    parts = {"obstacle_wbce": float(obstacle_loss.detach()), "terrain_mse": float(terrain_loss.detach()),
-             "region_bce": float(region_loss.detach()), "kl": float(kl.detach())}
+             + cfg.kl_weight * kl + cfg.obstacle_top_weight * top_loss)
+    parts.update({f"terrain_{cfg.terrain_loss}": float(terrain_loss.detach()),
+                  "region_bce": float(region_loss.detach()), "kl": float(kl.detach())})
     return total, parts
+
+
+def soft_dice_loss(prob: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """1 - soft Dice of obstacles inside ``mask``, per sample, averaged over samples with any
+    obstacle or predicted mass there (a rare-class loss: it does not reward predicting all-free)."""
+    m = mask.float()
+    inter = (prob * target * m).flatten(1).sum(1)
+    denom = ((prob + target) * m).flatten(1).sum(1)
+    valid = denom > 1e-3
+    if not bool(valid.any()):
+        return prob.sum() * 0.0
+    return (1.0 - (2.0 * inter[valid] + 1.0) / (denom[valid] + 1.0)).mean()
 
 
 def clean_obstacles(obstacle_prob: np.ndarray, candidate: np.ndarray, threshold: float,
@@ -164,15 +225,20 @@ def clean_obstacles(obstacle_prob: np.ndarray, candidate: np.ndarray, threshold:
 
 
 def combine_prediction(height_m: np.ndarray, obstacle_prob: np.ndarray, region_prob: np.ndarray,
-                       terrain_m: np.ndarray, cfg: EnsembleConfig, region_threshold: float | None = None
+                       terrain_m: np.ndarray, cfg: EnsembleConfig, region_threshold: float | None = None,
+                       obstacle_top_m: np.ndarray | None = None
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """All (C, C) at the output resolution -> (height, obstacle_prob, confidence, predicted_mask)."""
+    """All (C, C) at the output resolution -> (height, obstacle_prob, confidence, predicted_mask).
+
+    Predicted obstacle cells get ``obstacle_top_m`` where the model learns it, else terrain +
+    ``cfg.obstacle_height_m``."""
     thr = cfg.region_threshold if region_threshold is None else region_threshold
     known = np.isfinite(height_m)
     predicted = ~known & (region_prob > thr)
     res_m = cfg.size_m / height_m.shape[0]
     obstacles = clean_obstacles(obstacle_prob, ~known, cfg.obstacle_threshold, cfg.min_blob_area_m2 / res_m ** 2)
-    filled = terrain_m + np.where(obstacles, cfg.obstacle_height_m, 0.0)
+    top = terrain_m + cfg.obstacle_height_m if obstacle_top_m is None else obstacle_top_m
+    filled = np.where(obstacles, top, terrain_m)
     out_height = np.where(known, height_m, np.where(predicted, filled, np.nan)).astype(np.float32)
     observed_obstacle = np.nan_to_num(height_m, nan=0.0) > cfg.observed_obstacle_threshold_m
     out_obstacle = np.where(known, observed_obstacle.astype(np.float32), obstacle_prob).astype(np.float32)

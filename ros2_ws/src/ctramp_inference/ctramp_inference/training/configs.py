@@ -31,6 +31,17 @@ class StageTrainConfig:
     max_minutes: float = 15.0
     warmup_steps: int = 0
     grad_clip: float = 1.0
+    schedule: str = "constant"     # "constant" or "cosine" (to min_lr_frac * lr at max_steps)
+    max_steps: int = 0             # stop after this many steps (0: epochs and max_minutes only)
+    min_lr_frac: float = 0.05
+    val_every_steps: int = 0       # validate (log a row, checkpoint, early-stop) every N steps; 0: per epoch
+    val_samples: int = 0           # validate on a fixed evenly spaced subset of the val split (0: all)
+    patience: int = 0              # stop after this many validations without a better val loss (0: off)
+    calibrate: bool = False        # after training, set decision thresholds on val (training/calibration.py)
+
+    def __post_init__(self) -> None:
+        if self.schedule not in ("constant", "cosine"):
+            raise ValueError(f"schedule must be 'constant' or 'cosine', got {self.schedule!r}")
 
 
 @dataclass
@@ -47,6 +58,17 @@ class PresetConfig:
     random_subtrajectory_prob: float = 0.3
     ensemble: EnsembleSettings = field(default_factory=EnsembleSettings)
     vae_train: StageTrainConfig = field(default_factory=StageTrainConfig)
+    # per-method replacements of ``ensemble`` / ``vae_train`` fields, e.g. {fill_residual: {dice_weight: 1}}
+    ensemble_overrides: dict = field(default_factory=dict)
+    vae_train_overrides: dict = field(default_factory=dict)
+
+    def stage_train(self, stage: str) -> StageTrainConfig:
+        """The training settings of one stage: ctramp_train, or vae_train with the method's overrides."""
+        if stage == "ctramp":
+            return self.ctramp_train
+        base = asdict(self.vae_train)
+        return dataclass_from_dict(StageTrainConfig, {**base, **self.vae_train_overrides.get(stage, {})},
+                                   f"vae_train_overrides.{stage}")
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -22,6 +22,7 @@ import torch
 from torch.utils.data import Dataset
 
 from ctramp_inference.models.inputs import rasterize_trajectory, resample_height, resample_mask
+from ctramp_inference.models.prefill import prefill_channels
 from ctramp_inference.tokenizer import tokenize
 
 SPLITS = ("train", "val", "test")
@@ -37,15 +38,21 @@ def load_manifest(dataset_dir: str | Path) -> dict:
     return manifest
 
 
-def _load_shards(dataset_dir: Path, shard_names: list[str], keys: tuple[str, ...]) -> dict[str, np.ndarray]:
+def _load_shards(dataset_dir: Path, shard_names: list[str], keys: tuple[str, ...],
+                 limit: int | None = None) -> dict[str, np.ndarray]:
+    """Concatenated arrays of the shards, in order; with ``limit``, only the shards that cover it."""
     parts: dict[str, list[np.ndarray]] = {k: [] for k in keys}
+    rows = 0
     for name in shard_names:
+        if limit is not None and rows >= limit:
+            break
         with np.load(dataset_dir / name) as z:
             missing = [k for k in keys if k not in z.files]
             if missing:
                 raise ValueError(f"{dataset_dir / name}: shard lacks arrays {missing}")
             for k in keys:
                 parts[k].append(z[k])
+            rows += parts[keys[0]][-1].shape[0]
     return {k: (np.concatenate(v) if v else np.zeros((0,))) for k, v in parts.items()}
 
 
@@ -73,15 +80,17 @@ def open_split(dataset_dir: Path, split: str, cells: int | None) -> tuple[float,
 
 class TripletDataset(Dataset):
     """Items: input_height, target_height (S, S) float32 NaN unknown [m], gt_obstacle (S, S) float32,
-    tokens, attention_mask (250,) int64, raster (S, S) float32 (rasterized peer trajectory)."""
+    tokens, attention_mask (250,) int64, raster (S, S) float32 (rasterized peer trajectory), and
+    with ``prefill`` the fill_residual input ``prefill`` (7, S, S) (models/prefill.py)."""
 
     KEYS = ("input_height", "target_height", "gt_obstacle", "peer_traj", "peer_traj_len")
 
     def __init__(self, dataset_dir: str | Path, split: str, cells: int | None = None,
-                 limit: int | None = None) -> None:
+                 limit: int | None = None, prefill: bool = False, obstacle_threshold_m: float = 0.5) -> None:
         dataset_dir = Path(dataset_dir)
         self.size_m, self.cells, info = open_split(dataset_dir, split, cells)
-        data = _load_shards(dataset_dir, info["triplet_shards"], self.KEYS)
+        self.prefill, self.obstacle_threshold_m = prefill, obstacle_threshold_m
+        data = _load_shards(dataset_dir, info["triplet_shards"], self.KEYS, limit)
         n = data["input_height"].shape[0] if limit is None else min(limit, data["input_height"].shape[0])
         self.input_height = _resample_stack(data["input_height"][:n], self.cells)
         self.target_height = _resample_stack(data["target_height"][:n], self.cells)
@@ -96,14 +105,18 @@ class TripletDataset(Dataset):
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         traj = self.peer_traj[i, :int(self.peer_traj_len[i])]
-        return {
-            "input_height": torch.from_numpy(self.input_height[i].astype(np.float32)),
+        height = self.input_height[i].astype(np.float32)
+        item = {
+            "input_height": torch.from_numpy(height),
             "target_height": torch.from_numpy(self.target_height[i].astype(np.float32)),
             "gt_obstacle": torch.from_numpy(self.gt_obstacle[i].astype(np.float32)),
             "tokens": torch.from_numpy(self.tokens[i]),
             "attention_mask": torch.from_numpy(self.attention_mask[i]),
             "raster": torch.from_numpy(rasterize_trajectory(traj, self.cells, self.size_m)),
         }
+        if self.prefill:
+            item["prefill"] = torch.from_numpy(prefill_channels(height, traj, self.size_m, self.obstacle_threshold_m))
+        return item
 
 
 class PairDataset(Dataset):

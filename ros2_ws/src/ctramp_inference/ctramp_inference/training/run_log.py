@@ -45,7 +45,7 @@ class MetricsLog:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(figsize=(6, 4))
-        epochs = [int(r["epoch"]) for r in self.rows]
+        epochs = [float(r["epoch"]) for r in self.rows]
         for key in ("train_loss", "val_loss"):
             ys = [float(r[key]) if r.get(key) not in (None, "") else math.nan for r in self.rows]
             ax.plot(epochs, ys, marker="o", label=key)

@@ -5,15 +5,17 @@ both call them, so what is profiled is what is trained.
 """
 from __future__ import annotations
 
+from dataclasses import asdict
+
 import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
 from ctramp_inference.evaluation.retrieval import embed_pairs, retrieval_metrics
 from ctramp_inference.models.clip import CTrAMP, CTrAMPConfig, clip_loss
-from ctramp_inference.models.ensemble import EnsembleConfig, MapCompletionEnsemble, ensemble_loss
+from ctramp_inference.models.ensemble import EnsembleConfig, EnsembleSettings, MapCompletionEnsemble, ensemble_loss
 from ctramp_inference.models.inputs import map_channels
-from ctramp_inference.training.configs import PresetConfig
+from ctramp_inference.training.configs import PresetConfig, dataclass_from_dict
 from ctramp_inference.training.datasets import PairDataset, TripletDataset
 from ctramp_inference.training.distributed import gather_with_grad, unwrap
 
@@ -26,15 +28,18 @@ def build_ctramp(preset: PresetConfig) -> CTrAMP:
 
 
 def build_ensemble(preset: PresetConfig, method: str) -> MapCompletionEnsemble:
-    from dataclasses import asdict
+    settings = dataclass_from_dict(EnsembleSettings, {**asdict(preset.ensemble),
+                                                      **preset.ensemble_overrides.get(method, {})},
+                                   f"ensemble_overrides.{method}")
     cfg = EnsembleConfig(method=method, map_cells=preset.map_cells, size_m=preset.size_m,
-                         trajectory=preset.trajectory if method == "vae_cl" else None,
-                         **asdict(preset.ensemble))
+                         trajectory=preset.trajectory if method == "vae_cl" else None, **asdict(settings))
     return MapCompletionEnsemble(cfg)
 
 
 def ensemble_inputs(batch: dict, method: str, device: torch.device) -> tuple[torch.Tensor, dict]:
     """Batch -> network input (B, C_in, S, S) and the kwargs for MapCompletionEnsemble.forward."""
+    if method == "fill_residual":   # built per sample by the dataset (models/prefill.py)
+        return batch["prefill"].to(device), {}
     x = map_channels(batch["input_height"].to(device))
     if method == "vae_traj_raster":
         x = torch.cat([x, batch["raster"].to(device).unsqueeze(1)], dim=1)

@@ -9,7 +9,8 @@
 
 Stages: ``ctramp`` (contrastive pretraining), ``vae`` (baseline ensemble, no trajectory),
 ``vae_cl`` (ensemble conditioned on the frozen CTrAMP trajectory embedding; needs ``ctramp``
-first), ``vae_traj_raster`` (trajectory rasterized as an input channel), ``all`` (in that order).
+first), ``vae_traj_raster`` (trajectory rasterized as an input channel), ``fill_residual`` (one
+network over classical pre-fills + trajectory geometry, models/prefill.py), ``all`` (in that order).
 
 Outputs under --out:
     <stage>/checkpoint.pt   every epoch: model + optimizer state, epoch, config (torch.save of
@@ -18,8 +19,14 @@ Outputs under --out:
     models/                 the exported model dir (models/bundle.py layout) the predictor reads:
                             best-validation weights as safetensors + JSON configs
 
-Time budget: each stage stops at its ``max_minutes`` (config, or --max-minutes) even mid-epoch;
-that partial epoch is then validated, saved and counted as done.
+Schedule and stopping (the stage's train config, config/<preset>.yaml): linear warm-up, then a
+constant or cosine learning rate (to ``min_lr_frac`` x lr at ``max_steps``, else at the last
+epoch's end). A validation round runs every ``val_every_steps`` steps (else per epoch) on a fixed
+subset of ``val_samples`` val samples; each round is one metrics row, a checkpoint, and an export
+when val loss improved (the exported weights are always the best on val). A stage stops at
+``max_steps``, at ``max_minutes`` (or --max-minutes), after ``patience`` rounds without a better
+val loss (early stopping), or after its epochs. --resume continues from the last round, mid-epoch
+included (the same shuffled order, the trained batches skipped).
 
 Under torchrun each stage trains with DistributedDataParallel: the preset's batch is the global
 batch (batch_size / W per rank), every rank sees its own share of each epoch, the CLIP loss
@@ -28,6 +35,7 @@ contrasts the global batch, and rank 0 alone validates, logs, checkpoints and ex
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
@@ -38,9 +46,10 @@ import torch
 from torch.utils.data import DataLoader, RandomSampler
 from tqdm import tqdm
 
-from ctramp_inference.models.bundle import load_ctramp, save_ctramp, save_ensemble
+from ctramp_inference.models.bundle import load_ctramp, load_ensemble, save_ctramp, save_ensemble
 from ctramp_inference.models.clip import clamp_logit_scale_, param_groups
 from ctramp_inference.models.serialization import ModelLoadError
+from ctramp_inference.training.calibration import calibrate
 from ctramp_inference.training.configs import PresetConfig, StageTrainConfig, load_preset
 from ctramp_inference.training import distributed
 from ctramp_inference.training.datasets import PairDataset, TripletDataset
@@ -51,13 +60,24 @@ from ctramp_inference.training.steps import (VAL_POOL, build_ctramp, build_ensem
                                              ensemble_inputs, ensemble_step_loss, validate_ctramp,
                                              validate_ensemble)
 
-STAGES = ("ctramp", "vae", "vae_cl", "vae_traj_raster")
+STAGES = ("ctramp", "vae", "vae_cl", "vae_traj_raster", "fill_residual")
 
 
-def _lr_at(step: int, cfg: StageTrainConfig) -> float:
+def _lr_at(step: int, cfg: StageTrainConfig, total_steps: int) -> float:
+    """Linear warm-up, then constant or cosine decay to ``min_lr_frac * lr`` at ``total_steps``."""
     if cfg.warmup_steps > 0 and step < cfg.warmup_steps:
         return cfg.lr * (step + 1) / cfg.warmup_steps
+    if cfg.schedule == "cosine" and total_steps > cfg.warmup_steps:
+        frac = min(1.0, (step - cfg.warmup_steps) / (total_steps - cfg.warmup_steps))
+        return cfg.lr * (cfg.min_lr_frac + (1.0 - cfg.min_lr_frac) * 0.5 * (1.0 + math.cos(math.pi * frac)))
     return cfg.lr
+
+
+def _val_subset(ds, n: int):
+    """A fixed, evenly spaced subset of ``n`` samples (all when n <= 0 or n >= len)."""
+    if n <= 0 or n >= len(ds):
+        return ds
+    return torch.utils.data.Subset(ds, np.linspace(0, len(ds) - 1, n).round().astype(int).tolist())
 
 
 def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, device: torch.device,
@@ -68,7 +88,7 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
     stage_dir = out_dir / stage
     stage_dir.mkdir(parents=True, exist_ok=True)
     model_dir = out_dir / "models"
-    tcfg = preset.ctramp_train if stage == "ctramp" else preset.vae_train
+    tcfg = preset.stage_train(stage)
     n_epochs = epochs if epochs is not None else tcfg.epochs
     budget_s = 60.0 * (max_minutes if max_minutes is not None else tcfg.max_minutes)
 
@@ -87,8 +107,10 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
             if ctramp.cfg.trajectory != model.cfg.trajectory:
                 raise SystemExit(f"{model_dir / 'ctramp.json'}: trajectory encoder config differs from the preset's")
             model.trajectory_encoder.load_state_dict(ctramp.trajectory_encoder.state_dict())
-        train_ds = TripletDataset(data_dir, "train", preset.map_cells, limit=limit)
-        val_ds = TripletDataset(data_dir, "val", preset.map_cells, limit=limit)
+        train_ds = TripletDataset(data_dir, "train", preset.map_cells, limit=limit, prefill=model.cfg.joint,
+                                obstacle_threshold_m=model.cfg.observed_obstacle_threshold_m)
+        val_ds = TripletDataset(data_dir, "val", preset.map_cells, limit=limit, prefill=model.cfg.joint,
+                                obstacle_threshold_m=model.cfg.observed_obstacle_threshold_m)
     if len(train_ds) == 0:
         raise SystemExit(f"{data_dir}: the train split has no samples for stage {stage}")
     model.to(device)
@@ -104,8 +126,10 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
     loader = DataLoader(train_ds, batch_size=batch_size, sampler=sampler, drop_last=drop_last,
                         generator=shuffle_gen)
 
+    val_ds = _val_subset(val_ds, tcfg.val_samples)
+    total_steps = tcfg.max_steps if tcfg.max_steps > 0 else n_epochs * len(loader)
     ckpt_path = stage_dir / "checkpoint.pt"
-    start_epoch, step, best_val = 0, 0, math.inf
+    start_epoch, step, best_val, stale, skip = 0, 0, math.inf, 0, 0
     if resume and ckpt_path.is_file():
         ckpt = torch.load(ckpt_path, map_location="cpu", weights_only=True)
         if ckpt.get("config") != preset.to_dict():
@@ -113,7 +137,11 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
         model.load_state_dict(ckpt["model"])
         optimizer.load_state_dict(ckpt["optimizer"])
         start_epoch, step, best_val = int(ckpt["epoch"]), int(ckpt["step"]), float(ckpt["best_val"])
-        log(f"[{stage}] resumed from {ckpt_path} after epoch {start_epoch}")
+        stale, skip = int(ckpt.get("stale", 0)), int(ckpt.get("epoch_batches", 0))
+        log(f"[{stage}] resumed from {ckpt_path} at step {step} (epoch {start_epoch} + {skip} batches)")
+        if ckpt.get("stopped"):
+            log(f"[{stage}] already stopped ({ckpt['stopped']}); nothing to do")
+            return {}
     metrics_log = MetricsLog(stage_dir / "metrics.csv", resume and ckpt_path.is_file())
     if start_epoch >= n_epochs:
         log(f"[{stage}] already trained for {start_epoch} epochs; nothing to do")
@@ -122,17 +150,19 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
 
     t0 = time.monotonic()
     row: dict = {}
+    stop = ""
     for epoch in range(start_epoch, n_epochs):
         model.train()
         shuffle_gen.manual_seed(preset.seed * 1000 + epoch)  # a resumed run sees the same order
         losses, parts_sum, n_batches = [], {}, 0
-        out_of_time = False
         bar = tqdm(loader, desc=f"{stage} epoch {epoch + 1}/{n_epochs}", leave=False, mininterval=10.0,
                    disable=not dinfo.is_main)
-        ep_t0 = time.monotonic()
-        for batch in bar:
+        round_t0 = time.monotonic()
+        for seen, batch in enumerate(bar, start=1):
+            if seen <= skip:  # resumed mid-epoch: these batches were trained before the checkpoint
+                continue
             for g in optimizer.param_groups:
-                g["lr"] = _lr_at(step, tcfg)
+                g["lr"] = _lr_at(step, tcfg, total_steps)
             if stage == "ctramp":
                 loss, parts = ctramp_step_loss(model, batch, device, preset.bf16), {}
             else:
@@ -150,46 +180,74 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
             for k, v in parts.items():
                 parts_sum[k] = parts_sum.get(k, 0.0) + v
             bar.set_postfix(loss=f"{losses[-1]:.4f}")
-            if distributed.any_rank(time.monotonic() - t0 > budget_s, device):  # all ranks stop together
-                out_of_time = True
+            # all ranks take the same decisions (any_rank), so they stop and validate together
+            if distributed.any_rank(time.monotonic() - t0 > budget_s, device):
+                stop = f"time budget ({budget_s / 60:.1f} min)"
+            elif tcfg.max_steps and step >= tcfg.max_steps:
+                stop = f"max_steps ({tcfg.max_steps})"
+            end_of_epoch = seen == len(loader)
+            if not (stop or end_of_epoch or (tcfg.val_every_steps and step % tcfg.val_every_steps == 0)):
+                continue
+            train_s = time.monotonic() - round_t0
+            means = distributed.mean_over_ranks(
+                {"train_loss": float(np.mean(losses)),
+                 **{f"train_{k}": v / n_batches for k, v in parts_sum.items()}}, device)
+            improved = False
+            if dinfo.is_main:  # rank 0 alone validates, logs, exports and checkpoints
+                if stage == "ctramp":
+                    val = validate_ctramp(net, val_ds, device, tcfg.batch_size, preset.bf16)
+                else:
+                    val = validate_ensemble(net, val_ds, device, tcfg.batch_size, preset.bf16)
+                row = {"epoch": round(epoch + seen / len(loader), 3), "step": step,
+                       "train_loss": means["train_loss"],
+                       **{k: v for k, v in means.items() if k != "train_loss"}, **val,
+                       "lr": optimizer.param_groups[0]["lr"], "train_s": round(train_s, 2),
+                       "s_per_step": round(train_s / max(n_batches, 1), 4), "partial_epoch": not end_of_epoch}
+                if stage == "ctramp":
+                    row["logit_scale"] = float(net.logit_scale.detach().exp())
+                metrics_log.append(row)
+                metrics_log.plot(stage_dir / "loss.png", f"{stage} ({preset.name})")
+                score = row.get("val_loss", row["train_loss"])
+                score = row["train_loss"] if not math.isfinite(score) else score
+                improved = score < best_val
+                if improved or not (model_dir / _export_marker(stage)).is_file():
+                    best_val = min(best_val, score)
+                    (save_ctramp if stage == "ctramp" else save_ensemble)(net, model_dir)
+                stale = 0 if improved else stale + 1
+                if not stop and tcfg.patience and stale >= tcfg.patience:
+                    stop = f"early stopping: no better val loss in {stale} validations"
+                torch.save({"model": net.state_dict(), "optimizer": optimizer.state_dict(),
+                            "epoch": epoch + int(end_of_epoch), "epoch_batches": 0 if end_of_epoch else seen,
+                            "step": step, "best_val": best_val, "stale": stale, "stopped": stop,
+                            "config": preset.to_dict(), "stage": stage}, ckpt_path)
+                log(f"[{stage}] epoch {row['epoch']}: " + ", ".join(
+                    f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items() if k != "epoch"))
+            if distributed.any_rank(bool(stop), device):
+                stop = stop or "stopped on rank 0"
                 break
+            losses, parts_sum, n_batches, round_t0 = [], {}, 0, time.monotonic()
         bar.close()
-        train_s = time.monotonic() - ep_t0
-        means = distributed.mean_over_ranks(
-            {"train_loss": float(np.mean(losses)), **{f"train_{k}": v / n_batches for k, v in parts_sum.items()}},
-            device)
-        if not dinfo.is_main:  # rank 0 alone validates, logs, exports and checkpoints
-            if out_of_time:
-                break
-            continue
-        if stage == "ctramp":
-            val = validate_ctramp(net, val_ds, device, tcfg.batch_size, preset.bf16)
-        else:
-            val = validate_ensemble(net, val_ds, device, tcfg.batch_size, preset.bf16)
-        row = {"epoch": epoch + 1, "step": step, "train_loss": means["train_loss"],
-               **{k: v for k, v in means.items() if k != "train_loss"}, **val,
-               "lr": optimizer.param_groups[0]["lr"], "train_s": round(train_s, 2),
-               "s_per_step": round(train_s / max(n_batches, 1), 4), "partial_epoch": out_of_time}
-        if stage == "ctramp":
-            row["logit_scale"] = float(net.logit_scale.detach().exp())
-        metrics_log.append(row)
-        metrics_log.plot(stage_dir / "loss.png", f"{stage} ({preset.name})")
-        score = row.get("val_loss", row["train_loss"])
-        score = row["train_loss"] if not math.isfinite(score) else score
-        if score < best_val or not (model_dir / _export_marker(stage)).is_file():
-            best_val = min(best_val, score)
-            if stage == "ctramp":
-                save_ctramp(net, model_dir)
-            else:
-                save_ensemble(net, model_dir)
-        torch.save({"model": net.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch + 1,
-                    "step": step, "best_val": best_val, "config": preset.to_dict(), "stage": stage}, ckpt_path)
-        log(f"[{stage}] epoch {epoch + 1}: " + ", ".join(
-            f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items() if k != "epoch"))
-        if out_of_time:
-            log(f"[{stage}] stopped at the time budget ({budget_s / 60:.1f} min)")
+        skip = 0
+        if stop:
+            log(f"[{stage}] stopped: {stop}")
             break
+    if tcfg.calibrate and stage != "ctramp" and dinfo.is_main:
+        _calibrate_export(stage, model_dir, stage_dir, val_ds, device, tcfg.batch_size, log)
     return row
+
+
+def _calibrate_export(stage: str, model_dir: Path, stage_dir: Path, val_ds, device: torch.device,
+                      batch_size: int, log) -> None:
+    """Re-export the best-val model with decision thresholds chosen on val (training/calibration.py)."""
+    best = load_ensemble(model_dir, stage).to(device)
+    result = calibrate(best, val_ds, device, batch_size)
+    best.cfg.obstacle_logit_offset = float(result["obstacle_logit_offset"])
+    best.cfg.region_threshold = float(result["region_threshold"])
+    save_ensemble(best, model_dir)
+    (stage_dir / "calibration.json").write_text(json.dumps(result, indent=1) + "\n")
+    log(f"[{stage}] calibrated on val: obstacle p=0.5 at raw p={result['obstacle_at_chosen']['p']} "
+        f"(IoU {result['obstacle_at_chosen']['iou']:.3f}), region threshold {result['region_threshold']} "
+        f"(F1 {result['region_at_chosen']['f1']:.3f})")
 
 
 def _export_marker(stage: str) -> str:

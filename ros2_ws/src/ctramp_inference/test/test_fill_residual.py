@@ -1,0 +1,149 @@
+"""fill_residual: pre-fill channels, a network that starts at the classical fill, losses, schedule."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from ctramp_inference.models.bundle import load_ensemble, required_files, save_ensemble
+from ctramp_inference.models.ensemble import EnsembleConfig, MapCompletionEnsemble, ensemble_loss, soft_dice_loss
+from ctramp_inference.models.prefill import FILL_RESIDUAL_CHANNELS, nearest_known_fill, prefill_channels
+from ctramp_inference.predictor import MapPredictor
+from ctramp_inference.training.configs import StageTrainConfig, tiny_preset
+from ctramp_inference.training.datasets import write_synthetic_dataset
+from ctramp_inference.training.train import _lr_at, main
+
+torch.set_num_threads(2)
+
+
+def _map() -> np.ndarray:
+    h = np.full((32, 32), np.nan, np.float32)
+    h[:, :10] = 0.1            # known ground on the left
+    h[10:14, 8:10] = 0.9       # a known obstacle at the edge of the known area
+    return h
+
+
+def test_prefill_channels_nearest_ground_obstacle_and_distances():
+    h = _map()
+    traj = np.array([[20.0, 5.0], [20.0, 25.0]])  # x = 20 m: a vertical line at column ~21 of 32
+    x = prefill_channels(h, traj, size_m=30.0)
+    assert x.shape == (FILL_RESIDUAL_CHANNELS, 32, 32) and np.isfinite(x).all()
+    assert np.allclose(x[0][np.isfinite(h)], h[np.isfinite(h)]) and (x[0][~np.isfinite(h)] == 0).all()
+    # ground pre-fill ignores the obstacle: the unknown cells right of it get ground height, not 0.9
+    assert np.allclose(x[2][:, 10:], 0.1) and np.allclose(x[2][10:14, 8:10], 0.1)
+    # obstacle pre-fill: the nearest known cell of (12, 11) is the obstacle
+    assert x[3][12, 11] == 1.0 and x[3][0, 11] == 0.0 and x[3][12, 5] == 0.0
+    assert x[4][0, 5] == 0.0 and 0 < x[4][0, 20] < x[4][0, 30] <= 1.0   # distance to known grows
+    col = int(20.0 / (30.0 / 32))
+    assert x[5][16, col] < 0.05 and x[5][16, 0] > 0.5 and x[6][16, col] == 1.0
+    empty = prefill_channels(np.full((32, 32), np.nan, np.float32), np.zeros((0, 2)), 30.0)
+    assert np.isfinite(empty).all() and (empty[4] == 1).all() and (empty[5] == 1).all()
+
+
+def test_nearest_known_fill_matches_brute_force():
+    h = _map()
+    fill, dist = nearest_known_fill(h)
+    assert fill[0, 31] == pytest.approx(0.1) and dist[0, 31] == pytest.approx(22.0, abs=0.5)
+
+
+def _cfg(**kw) -> EnsembleConfig:
+    return EnsembleConfig(method="fill_residual", map_cells=32, widths=[8, 8, 8], latent_channels=8, **kw)
+
+
+def test_untrained_network_predicts_exactly_the_prefill():
+    model = MapCompletionEnsemble(_cfg()).eval()
+    x = torch.from_numpy(prefill_channels(_map(), np.zeros((0, 2)), 30.0))[None]
+    out = model(x)
+    assert torch.allclose(out["terrain"], x[:, 2]) and torch.allclose(out["obstacle_top"], x[:, 2] + 0.7)
+    assert torch.all(out["obstacle_logit"] == 0) and set(model.networks()) == {"network"}
+
+
+def test_losses_dice_l1_and_obstacle_top():
+    cfg = _cfg(dice_weight=1.0, terrain_loss="l1", obstacle_top_weight=1.0)
+    model = MapCompletionEnsemble(cfg).train()
+    h = _map()
+    target = np.where(np.isnan(h), 0.2, h).astype(np.float32)
+    obstacle = np.zeros((32, 32), np.float32)
+    obstacle[20:24, 20:24] = 1
+    target[obstacle > 0] = 0.95
+    x = torch.from_numpy(prefill_channels(h, np.zeros((0, 2)), 30.0))[None]
+    out = model(x)
+    loss, parts = ensemble_loss(out, torch.from_numpy(h)[None], torch.from_numpy(target)[None],
+                                torch.from_numpy(obstacle)[None], cfg)
+    assert set(parts) == {"obstacle_wbce", "obstacle_dice", "terrain_l1", "obstacle_top_l1", "region_bce", "kl"}
+    # terrain: the pre-fill is 0.1 on every unknown cell, the target 0.2: L1 = 0.1 at init
+    assert parts["terrain_l1"] == pytest.approx(0.1, abs=1e-4)
+    assert parts["obstacle_top_l1"] == pytest.approx(abs(0.1 + 0.7 - 0.95), abs=1e-4)
+    loss.backward()
+    assert all(p.grad is None or torch.isfinite(p.grad).all() for p in model.parameters())
+    with pytest.raises(ValueError, match="terrain_loss"):
+        _cfg(terrain_loss="huber")
+
+
+def test_soft_dice_perfect_and_empty():
+    t = torch.zeros(2, 8, 8)
+    t[0, 2:4, 2:4] = 1
+    m = torch.ones(2, 8, 8, dtype=torch.bool)
+    assert float(soft_dice_loss(t.clone(), t, m)) == pytest.approx(0.0, abs=1e-6)
+    assert float(soft_dice_loss(torch.zeros(2, 8, 8), torch.zeros(2, 8, 8), m)) == 0.0  # nothing to find
+
+
+def test_bundle_round_trip_and_predictor(tmp_path):
+    model = MapCompletionEnsemble(_cfg())
+    with torch.no_grad():
+        model.network.out[-1].bias.copy_(torch.tensor([3.0, 3.0, 0.05, 0.1]))  # obstacles everywhere
+    save_ensemble(model, tmp_path)
+    assert sorted(p.name for p in (tmp_path / "fill_residual").iterdir()) == ["ensemble.json", "network.safetensors"]
+    assert required_files("fill_residual") == ["fill_residual/ensemble.json", "fill_residual/network.safetensors"]
+    pred = MapPredictor(load_ensemble(tmp_path, "fill_residual")).predict(_map(), np.array([[20.0, 5.0], [20.0, 25.0]]))
+    h = _map()
+    assert np.array_equal(pred.height[np.isfinite(h)], h[np.isfinite(h)])   # observed cells untouched
+    filled = pred.predicted_mask
+    assert filled.any() and not filled[np.isfinite(h)].any()
+    # learned obstacle top: pre-fill 0.1 + residual 0.05 + 0.7 + 0.1 on obstacle cells
+    assert np.allclose(pred.height[filled], 0.1 + 0.05 + 0.7 + 0.1, atol=1e-4)
+
+
+def test_cosine_schedule():
+    cfg = StageTrainConfig(lr=1.0, warmup_steps=10, schedule="cosine", min_lr_frac=0.1)
+    assert _lr_at(0, cfg, 110) == pytest.approx(0.1) and _lr_at(9, cfg, 110) == pytest.approx(1.0)
+    assert _lr_at(10, cfg, 110) == pytest.approx(1.0) and _lr_at(60, cfg, 110) == pytest.approx(0.55)
+    assert _lr_at(110, cfg, 110) == pytest.approx(0.1) and _lr_at(500, cfg, 110) == pytest.approx(0.1)
+    assert _lr_at(50, StageTrainConfig(lr=0.3), 110) == 0.3
+    with pytest.raises(ValueError, match="schedule"):
+        StageTrainConfig(schedule="step")
+
+
+def test_train_fill_residual_rounds_early_stop_and_resume(tmp_path):
+    data = tmp_path / "data"
+    write_synthetic_dataset(data, n=10, cells=64, seed=5, max_steps=100)
+    preset = tiny_preset(32).to_dict()
+    preset["vae_train_overrides"] = {"fill_residual": {"val_every_steps": 1, "patience": 1, "lr": 0.0,
+                                                       "max_steps": 6, "epochs": 50, "calibrate": True}}
+    preset["ensemble_overrides"] = {"fill_residual": {"dice_weight": 1.0, "terrain_loss": "l1"}}
+    cfg = tmp_path / "p.yaml"
+    cfg.write_text(yaml.safe_dump(preset))
+    out = tmp_path / "run"
+    assert main(["--config", str(cfg), "--data", str(data), "--out", str(out), "--stage", "fill_residual"]) == 0
+    rows = list(csv.DictReader((out / "fill_residual" / "metrics.csv").open()))
+    # lr 0: val loss never improves after the first round, so patience 1 stops at the second
+    assert [int(r["step"]) for r in rows] == [1, 2] and "val_terrain_l1" in rows[0]
+    assert all(math.isfinite(float(r["val_loss"])) for r in rows)
+    assert (out / "models" / "fill_residual" / "network.safetensors").is_file()
+    ckpt = torch.load(out / "fill_residual" / "checkpoint.pt", map_location="cpu", weights_only=True)
+    assert ckpt["stopped"].startswith("early stopping") and ckpt["step"] == 2
+    # calibration on val wrote its sweep and stored the chosen thresholds with the model
+    cal = json.loads((out / "fill_residual" / "calibration.json").read_text())
+    stored = json.loads((out / "models" / "fill_residual" / "ensemble.json").read_text())["config"]
+    assert stored["region_threshold"] == cal["region_threshold"] and 0.05 <= cal["region_threshold"] <= 0.95
+    assert stored["obstacle_logit_offset"] == pytest.approx(cal["obstacle_logit_offset"])
+    assert {r["p"] for r in cal["obstacle_sweep"]} >= {0.5} and cal["val_cells"]["region"] > 0
+    # resuming a stopped stage does nothing
+    assert main(["--config", str(cfg), "--data", str(data), "--out", str(out), "--stage", "fill_residual",
+                 "--resume"]) == 0
+    assert len(list(csv.DictReader((out / "fill_residual" / "metrics.csv").open()))) == 2
