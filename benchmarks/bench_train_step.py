@@ -125,9 +125,13 @@ def main() -> None:
     ap.add_argument("--ctramp-batch", type=int, default=None)
     ap.add_argument("--vae-batch", type=int, default=None)
     ap.add_argument("--only", nargs="+", default=None, help="stages: ctramp vae vae_cl vae_traj_raster fill_residual")
+    ap.add_argument("--channels-last", choices=("preset", "on", "off"), default="preset",
+                    help="NHWC map networks (default: the preset's channels_last)")
     ap.add_argument("--data", default=None, help="dataset dir: time the real train-split loader and use real batches")
     args = ap.parse_args()
     preset = load_preset(args.config)
+    if args.channels_last != "preset":
+        preset.channels_last = args.channels_last == "on"
     torch.set_num_threads(preset.num_threads)
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
@@ -160,6 +164,9 @@ def main() -> None:
                     h.numpy(), np.zeros((0, 2)), preset.size_m)) for h in batch["input_height"]])
             opt = torch.optim.AdamW(param_groups(model, 1e-5), lr=1e-3)
             x, kw = ensemble_inputs(batch, stage, dev)
+            if preset.channels_last:   # as ctramp-train does (configs.PresetConfig.channels_last)
+                model = model.to(memory_format=torch.channels_last)
+                x = x.contiguous(memory_format=torch.channels_last)
             phases = PhaseTimer(model)
             model = distributed.wrap(model, info, dev)
 
@@ -181,7 +188,8 @@ def main() -> None:
             continue
         launch = f"torchrun W={info.world_size}" if info.enabled else "plain"
         load_s = loader_seconds(args.data, stage, b, preset, args.steps) if args.data and stage != "ctramp" else 0.0
-        print(f"{launch:12s} {stage:16s} batch {b:3d} cells {preset.map_cells} bf16={args.bf16}: median {med:.3f} s/step "
+        print(f"{launch:12s} {stage:16s} batch {b:3d} cells {preset.map_cells} bf16={args.bf16} "
+              f"channels_last={preset.channels_last and stage != 'ctramp'}: median {med:.3f} s/step "
               f"(min {min(times):.3f}, {args.steps} runs), {n_params / 1e6:.2f} M params, "
               f"{b / (med + load_s):.1f} samples/s incl. data loading {load_s:.3f} s/batch, "
               f"10 min = {600 / (med + load_s):.0f} steps", flush=True)

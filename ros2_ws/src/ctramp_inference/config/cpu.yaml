@@ -8,6 +8,7 @@ size_m: 30.0
 seed: 0
 num_threads: 2
 bf16: false
+channels_last: true    # NHWC map networks in training: 1.8x faster fill_residual steps on this CPU (bench_train_step.py)
 trajectory: {d_model: 128, n_layers: 4, n_heads: 4, d_ff: 512, dropout: 0.0, embed_dim: 128}
 map: {depth: 18, base_width: 32, embed_dim: 128, dropout: 0.0}
 ctramp_train: {batch_size: 64, lr: 5.0e-4, weight_decay: 0.1, epochs: 100, max_minutes: 20.0, warmup_steps: 50, grad_clip: 1.0}
@@ -33,8 +34,8 @@ vae_train: {batch_size: 32, lr: 1.0e-3, weight_decay: 1.0e-5, epochs: 100, max_m
 # samples, early stopping after 4 rounds without a better val loss; decision thresholds set on val
 # after training (training/calibration.py).
 ensemble_overrides:
-  fill_residual: {widths: [24, 48, 96], dice_weight: 1.0, terrain_loss: l1, obstacle_top_weight: 1.0}
+  fill_residual: {widths: [16, 32, 64], dice_weight: 1.0, terrain_loss: l1, obstacle_top_weight: 1.0}
 vae_train_overrides:
-  fill_residual: {lr: 2.0e-3, schedule: cosine, warmup_steps: 100, max_steps: 3000, min_lr_frac: 0.05,
-                  val_every_steps: 250, val_samples: 1024, patience: 4, epochs: 100, max_minutes: 55.0,
+  fill_residual: {lr: 2.0e-3, schedule: cosine, warmup_steps: 100, max_steps: 6000, min_lr_frac: 0.05,
+                  val_every_steps: 250, val_samples: 1024, patience: 4, epochs: 100, max_minutes: 52.0,
                   calibrate: true}

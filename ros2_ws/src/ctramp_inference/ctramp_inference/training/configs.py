@@ -52,6 +52,7 @@ class PresetConfig:
     seed: int = 0
     num_threads: int = 2
     bf16: bool = False
+    channels_last: bool = False   # NHWC map networks in training (oneDNN on CPU: ~1.8x faster steps)
     trajectory: TrajectoryEncoderConfig = field(default_factory=TrajectoryEncoderConfig)
     map: MapEncoderConfig = field(default_factory=MapEncoderConfig)
     ctramp_train: StageTrainConfig = field(default_factory=StageTrainConfig)

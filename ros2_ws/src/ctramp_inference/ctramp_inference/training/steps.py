@@ -61,9 +61,11 @@ def ctramp_step_loss(model: CTrAMP, batch: dict, device: torch.device, bf16: boo
 
 
 def ensemble_step_loss(model: MapCompletionEnsemble, batch: dict, device: torch.device,
-                       bf16: bool) -> tuple[torch.Tensor, dict]:
+                       bf16: bool, channels_last: bool = False) -> tuple[torch.Tensor, dict]:
     cfg = unwrap(model).cfg  # model may be the DistributedDataParallel wrapper
     x, kwargs = ensemble_inputs(batch, cfg.method, device)
+    if channels_last:  # the networks were converted too (run_stage); both NHWC is what is fast
+        x = x.contiguous(memory_format=torch.channels_last)
     with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
         out = model(x, **kwargs)
     return ensemble_loss(out, batch["input_height"].to(device), batch["target_height"].to(device),

@@ -114,6 +114,8 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
     if len(train_ds) == 0:
         raise SystemExit(f"{data_dir}: the train split has no samples for stage {stage}")
     model.to(device)
+    if preset.channels_last and stage != "ctramp":
+        model.to(memory_format=torch.channels_last)
     groups = param_groups(model, tcfg.weight_decay)
     optimizer = torch.optim.AdamW(groups, lr=tcfg.lr)
     shuffle_gen = torch.Generator()  # same seed on every rank: one order, split by RankSplitSampler
@@ -166,7 +168,7 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
             if stage == "ctramp":
                 loss, parts = ctramp_step_loss(model, batch, device, preset.bf16), {}
             else:
-                loss, parts = ensemble_step_loss(model, batch, device, preset.bf16)
+                loss, parts = ensemble_step_loss(model, batch, device, preset.bf16, preset.channels_last)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             if tcfg.grad_clip > 0:
