@@ -21,7 +21,7 @@ def test_model_card_lists_every_file_with_its_sha256():
         assert hashlib.sha256((MODELS / name).read_bytes()).hexdigest() == digest, name
 
 
-@pytest.mark.parametrize("method", ["vae", "vae_cl", "vae_traj_raster"])
+@pytest.mark.parametrize("method", ["vae", "vae_cl", "vae_traj_raster", "fill_residual"])
 def test_shipped_weights_predict_one_map(method):
     assert all((MODELS / f).is_file() for f in required_model_files(method))
     predictor = MapPredictor.load(MODELS, method=method)

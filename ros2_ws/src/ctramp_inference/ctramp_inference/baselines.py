@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from ctramp_inference.metrics import height_obstacle_mask, peer_region
+from ctramp_inference.models.prefill import nearest_known_fill, trajectory_distance_cells  # noqa: F401 (re-exported)
 
 try:
     from ctramp_inference.predictor import Prediction
@@ -64,18 +65,6 @@ def distance_to_known_cells(known_mask: np.ndarray) -> np.ndarray:
     return cv2.distanceTransform((~known_mask).astype(np.uint8), cv2.DIST_L2, 5)
 
 
-def nearest_known_fill(height: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Height of the nearest known cell for every cell, and the distance to it [cells]."""
-    known = np.isfinite(height)
-    if not known.any():
-        return np.full(height.shape, np.nan, np.float32), np.full(height.shape, np.inf, np.float32)
-    dist, labels = cv2.distanceTransformWithLabels(
-        (~known).astype(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
-    lut = np.zeros(int(labels.max()) + 1, np.float32)
-    lut[labels[known]] = height[known]
-    return lut[labels], dist
-
-
 def telea_fill(height: np.ndarray, radius_px: int = 5) -> np.ndarray:
     """OpenCV Telea inpainting of every unknown cell (NaN everywhere if nothing is known)."""
     known = np.isfinite(height)
@@ -88,23 +77,6 @@ def telea_fill(height: np.ndarray, radius_px: int = 5) -> np.ndarray:
     src = np.where(known, np.round((height - lo) / scale), 0).astype(np.uint16)
     out = cv2.inpaint(src, (~known).astype(np.uint8), radius_px, cv2.INPAINT_TELEA)
     return np.where(known, height, out.astype(np.float32) * scale + lo).astype(np.float32)
-
-
-def trajectory_distance_cells(traj_xy: np.ndarray, shape: tuple[int, int],
-                              resolution_m: float) -> np.ndarray:
-    """Distance in cells from each cell centre to the trajectory polyline (inf if none on the grid)."""
-    xy = np.asarray(traj_xy, dtype=np.float64).reshape(-1, 2)
-    xy = xy[np.all(np.isfinite(xy), axis=1)]
-    line = np.zeros(shape, np.uint8)
-    if len(xy):
-        shift = 4  # sub-cell precision: cv2 takes fixed-point coordinates * 2**shift
-        px = np.round((xy / resolution_m - 0.5) * (1 << shift)).astype(np.int32)  # (L, 2) = (i, j)
-        cv2.polylines(line, [px.reshape(-1, 1, 2)], False, 1, 1, cv2.LINE_8, shift)
-        if len(px) == 1:
-            cv2.circle(line, tuple(int(v) for v in px[0]), 0, 1, -1, cv2.LINE_8, shift)
-    if not line.any():
-        return np.full(shape, np.inf, np.float32)
-    return cv2.distanceTransform((1 - line).astype(np.uint8), cv2.DIST_L2, 5)
 
 
 @dataclass

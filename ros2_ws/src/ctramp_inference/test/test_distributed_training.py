@@ -93,7 +93,7 @@ def test_torchrun_two_processes_gloo(dataset, tiny_config, tmp_path) -> None:
     run = _torchrun(2, ["-m", "ctramp_inference.training.train", "--config", str(tiny_config), "--data",
                         str(dataset), "--out", str(out), "--epochs", "1"], tmp_path)
     assert run.returncode == 0, run.stderr[-3000:]
-    assert run.stdout.count("[ctramp] epoch 1:") == 1  # rank 0 alone logs
+    assert run.stdout.count("[ctramp] epoch 1.0:") == 1  # rank 0 alone logs
     for stage in ("ctramp", "vae", "vae_cl", "vae_traj_raster"):
         assert [p.name for p in (out / stage).glob("*.pt")] == ["checkpoint.pt"]
         ckpt = torch.load(out / stage / "checkpoint.pt", map_location="cpu", weights_only=True)

@@ -147,3 +147,12 @@ def test_train_fill_residual_rounds_early_stop_and_resume(tmp_path):
     assert main(["--config", str(cfg), "--data", str(data), "--out", str(out), "--stage", "fill_residual",
                  "--resume"]) == 0
     assert len(list(csv.DictReader((out / "fill_residual" / "metrics.csv").open()))) == 2
+    assert json.loads((out / "fill_residual" / "calibration.json").read_text()) == cal   # recalibrated, same
+
+
+def test_region_threshold_rule_prefers_the_most_cells_at_the_precision_floor():
+    from ctramp_inference.training.calibration import choose_region_threshold
+    rows = [{"p": 0.3, "precision": 0.80, "f1": 0.80}, {"p": 0.4, "precision": 0.89, "f1": 0.78},
+            {"p": 0.5, "precision": 0.93, "f1": 0.70}]
+    assert choose_region_threshold(rows, 0.88) == (rows[1], True)
+    assert choose_region_threshold(rows, 0.95) == (rows[0], False)   # none precise enough: best F1

@@ -23,7 +23,8 @@ from ctramp_viewer import render
 from ctramp_viewer.pool import MapPool
 from ctramp_viewer.stroke import StrokeError, validate_stroke  # noqa: F401 (re-exported)
 
-METHOD_LABELS = {"vae": "baseline VAE", "vae_cl": "VAE+CL (CTrAMP)", "vae_traj_raster": "VAE + rasterized trajectory"}
+METHOD_LABELS = {"vae": "baseline VAE", "vae_cl": "VAE+CL (CTrAMP)", "vae_traj_raster": "VAE + rasterized trajectory",
+                 "fill_residual": "residual over a nearest fill (default)"}
 STROKE_RGB = (255, 90, 90)
 POOL_TRAJ_RGB = (255, 255, 255)
 

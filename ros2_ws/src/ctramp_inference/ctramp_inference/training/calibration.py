@@ -5,7 +5,9 @@ viewer), but 0.5 is rarely the best cut for a rare class trained with weighted B
 after a stage trains, the exported best-val model is run over the val subset and
 - ``obstacle_logit_offset`` is set so that p = 0.5 falls on the obstacle logit with the highest
   pooled IoU over the peer-revealed cells (the predictor adds it before the sigmoid);
-- ``region_threshold`` becomes the region probability with the highest F1 over unknown cells.
+- ``region_threshold`` becomes the lowest region probability (most cells filled) whose precision
+  over unknown cells is at least ``min_region_precision`` (0.88: a filled cell should be right
+  about nine times in ten); when none reaches it, the one with the highest F1.
 Both are stored in the model's ensemble.json; the sweep is written beside the run's metrics.
 Nothing here sees the test split.
 """
@@ -48,8 +50,16 @@ def _thin(rng: np.random.Generator, *arrays: np.ndarray) -> tuple[np.ndarray, ..
     return tuple(a[keep] for a in arrays)
 
 
+def choose_region_threshold(rows: list[dict], min_precision: float) -> tuple[dict, bool]:
+    """The row with the lowest threshold whose precision >= min_precision (True), else max F1 (False)."""
+    precise = [r for r in rows if r["precision"] >= min_precision]
+    if precise:
+        return min(precise, key=lambda r: r["p"]), True
+    return max(rows, key=lambda r: r["f1"]), False
+
+
 def calibrate(model: MapCompletionEnsemble, val_ds, device: torch.device, batch_size: int,
-              seed: int = 0) -> dict:
+              seed: int = 0, min_region_precision: float = 0.88) -> dict:
     """Sweep both thresholds on ``val_ds``; returns the chosen values and the sweep tables."""
     obs_logit, obs_true, reg_prob, reg_true = _collect(model, val_ds, device, batch_size)
     rng = np.random.default_rng(seed)
@@ -70,8 +80,10 @@ def calibrate(model: MapCompletionEnsemble, val_ds, device: torch.device, batch_
         region_rows.append({"p": float(p), "precision": prec, "recall": rec,
                             "f1": 2 * prec * rec / max(prec + rec, 1e-9)})
     best_obs = max(obstacle_rows, key=lambda r: r["iou"])
-    best_reg = max(region_rows, key=lambda r: r["f1"])
+    best_reg, precise = choose_region_threshold(region_rows, min_region_precision)
     return {"obstacle_logit_offset": -best_obs["logit"], "region_threshold": best_reg["p"],
             "obstacle_at_chosen": best_obs, "region_at_chosen": best_reg,
+            "region_rule": (f"lowest threshold with val precision >= {min_region_precision:g}" if precise
+                            else "highest F1 (no threshold reached the precision floor)"),
             "obstacle_sweep": obstacle_rows, "region_sweep": region_rows,
             "val_cells": {"obstacle": int(obs_true.size), "region": int(reg_true.size)}}

@@ -142,7 +142,10 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
         stale, skip = int(ckpt.get("stale", 0)), int(ckpt.get("epoch_batches", 0))
         log(f"[{stage}] resumed from {ckpt_path} at step {step} (epoch {start_epoch} + {skip} batches)")
         if ckpt.get("stopped"):
-            log(f"[{stage}] already stopped ({ckpt['stopped']}); nothing to do")
+            log(f"[{stage}] already stopped ({ckpt['stopped']}); nothing to train")
+            if tcfg.calibrate and stage != "ctramp" and dinfo.is_main:   # idempotent: raw logits
+                _calibrate_export(stage, model_dir, stage_dir, _val_subset(val_ds, tcfg.val_samples),
+                                  device, tcfg.batch_size, log)
             return {}
     metrics_log = MetricsLog(stage_dir / "metrics.csv", resume and ckpt_path.is_file())
     if start_epoch >= n_epochs:
@@ -249,7 +252,8 @@ def _calibrate_export(stage: str, model_dir: Path, stage_dir: Path, val_ds, devi
     (stage_dir / "calibration.json").write_text(json.dumps(result, indent=1) + "\n")
     log(f"[{stage}] calibrated on val: obstacle p=0.5 at raw p={result['obstacle_at_chosen']['p']} "
         f"(IoU {result['obstacle_at_chosen']['iou']:.3f}), region threshold {result['region_threshold']} "
-        f"(F1 {result['region_at_chosen']['f1']:.3f})")
+        f"(precision {result['region_at_chosen']['precision']:.3f}, recall {result['region_at_chosen']['recall']:.3f}; "
+        f"{result['region_rule']})")
 
 
 def _export_marker(stage: str) -> str:
