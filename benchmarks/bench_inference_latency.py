@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parent.parent
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model-dir", type=Path, default=ROOT / "models")
-    ap.add_argument("--method", default="vae_cl")
+    ap.add_argument("--method", default="fill_residual")
     ap.add_argument("--runs", type=int, default=40)
     ap.add_argument("--seed", type=int, default=1_000_003)
     args = ap.parse_args()

@@ -84,4 +84,4 @@ def test_missing_models_fail_clearly(tmp_path):
                            "--model-dir", str(tmp_path / "nothing_here")],
                           capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert proc.returncode == 2
-    assert "nothing_here" in proc.stdout and "vae_cl/ensemble.json" in proc.stdout
+    assert "nothing_here" in proc.stdout and "fill_residual/network.safetensors" in proc.stdout

@@ -145,7 +145,7 @@ def test_no_sim_runs_navigators_only_with_navigate():
 
 def test_selected_method_needs_only_its_files(tmp_path):
     robots = ["robot1", "robot2"]
-    assert inference_methods(None, robots) == ["vae_cl"]
+    assert inference_methods(None, robots) == ["fill_residual"]   # ctramp_common.constants.DEFAULT_PREDICTION_METHOD
     p = tmp_path / "p.yaml"
     p.write_text("/**/inference:\n  ros__parameters:\n    method: vae\n")
     assert inference_methods(p, robots) == ["vae"]
@@ -153,7 +153,7 @@ def test_selected_method_needs_only_its_files(tmp_path):
                  "/robot2/inference:\n  ros__parameters:\n    method: vae_traj_raster\n")
     assert inference_methods(p, robots) == ["vae", "vae_traj_raster"]
     p.write_text("/**/elevation_mapping:\n  ros__parameters:\n    method: nonsense\n")
-    assert inference_methods(p, robots) == ["vae_cl"]
+    assert inference_methods(p, robots) == ["fill_residual"]
 
     models = tmp_path / "models"
     for f in ("vae/ensemble.json", "vae/obstacle.safetensors", "vae/terrain.safetensors"):
@@ -161,4 +161,4 @@ def test_selected_method_needs_only_its_files(tmp_path):
         (models / f).write_bytes(b"x")
     p.write_text("/**/inference:\n  ros__parameters:\n    method: vae\n")
     assert sup_mod.missing_models(models, p, 2) == []
-    assert "vae_cl/ensemble.json" in sup_mod.missing_models(models, None, 2)
+    assert "fill_residual/network.safetensors" in sup_mod.missing_models(models, None, 2)

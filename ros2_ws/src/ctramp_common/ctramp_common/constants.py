@@ -7,4 +7,4 @@ OBSTACLE_MIN_HEIGHT_M = 0.6
 
 # The map-completion method the inference node, run_stack.py and the evaluations load unless told
 # otherwise (ctramp_inference.models.ensemble.METHODS); models/README.md says why it is the default.
-DEFAULT_PREDICTION_METHOD = "vae_cl"
+DEFAULT_PREDICTION_METHOD = "fill_residual"

@@ -1,7 +1,7 @@
 """``ctramp-predict``: complete one heightmap from a peer trajectory with a trained model.
 
     ctramp-predict --heightmap H.npy --trajectory T.csv --out P.npy [--png P.png]
-                   [--model-dir models] [--method vae_cl] [--region-threshold 0.5]
+                   [--model-dir models] [--method fill_residual] [--region-threshold 0.5]
                    [--origin X Y] [--resolution R]
     ctramp-predict --dataset data/dataset --split test --index 0 --out P.npy   # input from a triplet
 
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ctramp_inference.models.ensemble import METHODS
+from ctramp_inference.models.ensemble import DEFAULT_METHOD, METHODS
 from ctramp_inference.models.serialization import ModelLoadError
 from ctramp_inference.predictor import MapPredictor
 from ctramp_inference.windowing import GridGeometry, WindowedPrediction, predict_windowed
@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", required=True)
     ap.add_argument("--png", default=None)
     ap.add_argument("--model-dir", default="models")
-    ap.add_argument("--method", default="vae_cl", choices=METHODS)
+    ap.add_argument("--method", default=DEFAULT_METHOD, choices=METHODS)
     ap.add_argument("--region-threshold", type=float, default=None)
     ap.add_argument("--origin", type=float, nargs=2, default=(0.0, 0.0), metavar=("X", "Y"),
                     help="map-frame x, y [m] of the corner of cell (0, 0) (default 0 0)")

@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from ctramp_inference.models.bundle import load_ensemble, required_files
-from ctramp_inference.models.ensemble import MapCompletionEnsemble, combine_prediction
+from ctramp_inference.models.ensemble import DEFAULT_METHOD, MapCompletionEnsemble, combine_prediction
 from ctramp_inference.models.inputs import (HEIGHT_SCALE_M, map_channels, rasterize_trajectory, resample_field,
                                             resample_height)
 from ctramp_inference.models.prefill import prefill_channels
@@ -30,7 +30,7 @@ from ctramp_inference.tokenizer import tokenize
 __all__ = ["MapPredictor", "Prediction", "ModelLoadError", "required_model_files"]
 
 
-def required_model_files(method: str = "vae_cl") -> list[str]:
+def required_model_files(method: str = DEFAULT_METHOD) -> list[str]:
     """Files (relative to the model directory) that MapPredictor.load(model_dir, method) needs."""
     return required_files(method)
 
@@ -51,7 +51,7 @@ class MapPredictor:
         self.region_threshold = self.cfg.region_threshold
 
     @classmethod
-    def load(cls, model_dir: str | Path, method: str = "vae_cl", device: str | torch.device = "cpu"
+    def load(cls, model_dir: str | Path, method: str = DEFAULT_METHOD, device: str | torch.device = "cpu"
              ) -> "MapPredictor":
         """Rebuild the ensemble from <model_dir>/<method>/ (raises ModelLoadError naming the file)."""
         return cls(load_ensemble(model_dir, method), device)

@@ -18,14 +18,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from ctramp_inference.models.clip import CTrAMP, CTrAMPConfig
-from ctramp_inference.models.ensemble import METHODS, EnsembleConfig, MapCompletionEnsemble
+from ctramp_inference.models.ensemble import DEFAULT_METHOD, METHODS, EnsembleConfig, MapCompletionEnsemble
 from ctramp_inference.models.serialization import (ModelLoadError, load_json, load_weights_into, save_json,
                                                    save_weights)
 
 FORMAT_VERSION = 1
 
 
-def required_files(method: str = "vae_cl") -> list[str]:
+def required_files(method: str = DEFAULT_METHOD) -> list[str]:
     """Paths, relative to the model directory, that predicting with ``method`` reads."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
