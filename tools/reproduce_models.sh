@@ -11,10 +11,14 @@ B=.venv/bin
 # 1. environments: seeds 0..339 (120 s each) for training/validation, unseen test seeds 1,000,000..1,000,199
 $B/ctramp-generate-dataset --out data/bags --seeds 0:340 --workers 2 --sim-seconds 120
 $B/ctramp-generate-dataset --out data/bags_test --seeds 1000000:1000200 --workers 2 --sim-seconds 60
+#    held-out 60 s environments (like the test ones) for calibrating decision thresholds; neither train nor test
+$B/ctramp-generate-dataset --out data/bags_val60 --seeds 2000000:2000040 --workers 2 --sim-seconds 60
 
 # 2. shards: train/val with 4 rotations (val = seeds ending in 9); test with one rotation
 $B/ctramp-build-dataset --bags data/bags --out data/dataset --cells 128 --val-seeds ends-in-9
 $B/ctramp-build-dataset --bags data/bags_test --out data/dataset_test --cells 128 --rotations 0
+$B/ctramp-build-dataset --bags data/bags_val60 --out data/dataset_val60 --cells 128 --rotations 0 \
+    --val-seeds 2000000:2000040 --test-seeds 1000000:1000200
 #    the thesis-variant models below were trained on the first 107 environments only
 $B/ctramp-build-dataset --bags $(seq -f "data/bags/env_%06g" 0 106) --out data/dataset_107 --cells 128 \
     --val-seeds ends-in-9
@@ -22,6 +26,8 @@ $B/ctramp-build-dataset --bags $(seq -f "data/bags/env_%06g" 0 106) --out data/d
 # 3. fill_residual, the default model: 300+ environments, cosine schedule, early stopping on val
 $B/ctramp-train --config cpu --data data/dataset --out runs/fill_residual --stage fill_residual
 rm -rf models/fill_residual && cp -r runs/fill_residual/models/fill_residual models/
+$B/ctramp-calibrate --model-dir models --method fill_residual --data data/dataset_val60 --split val \
+    --out results/training/fill_residual_calibration.json
 
 # 4. CTrAMP, then the thesis's baseline VAE, VAE+CL and the raster reference (cpu preset, time-budgeted)
 $B/ctramp-train --config cpu --data data/dataset_107 --out runs/cpu --stage ctramp

@@ -27,6 +27,7 @@ setup(
             "ctramp-inference = ctramp_inference.inference_node:main",
             "ctramp-build-dataset = ctramp_inference.data.build_dataset:main",
             "ctramp-train = ctramp_inference.training.train:main",
+            "ctramp-calibrate = ctramp_inference.training.calibration:main",
             "ctramp-predict = ctramp_inference.predict_cli:main",
             "ctramp-eval-retrieval = ctramp_inference.evaluation.retrieval:main",
             "ctramp-benchmark = ctramp_inference.evaluation.benchmark:main",

@@ -156,3 +156,22 @@ def test_region_threshold_rule_prefers_the_most_cells_at_the_precision_floor():
             {"p": 0.5, "precision": 0.93, "f1": 0.70}]
     assert choose_region_threshold(rows, 0.88) == (rows[1], True)
     assert choose_region_threshold(rows, 0.95) == (rows[0], False)   # none precise enough: best F1
+
+
+def test_calibrate_cli_rewrites_thresholds_and_refuses_test(tmp_path):
+    from ctramp_inference.training.calibration import main as calibrate_main
+    data = tmp_path / "data"
+    write_synthetic_dataset(data, n=10, cells=64, seed=6, max_steps=100)
+    model = MapCompletionEnsemble(_cfg())
+    save_ensemble(model, tmp_path / "models")
+    out = tmp_path / "cal.json"
+    assert calibrate_main(["--model-dir", str(tmp_path / "models"), "--method", "fill_residual", "--data", str(data),
+                           "--min-region-precision", "0.0", "--out", str(out)]) == 0
+    cal = json.loads(out.read_text())
+    stored = json.loads((tmp_path / "models" / "fill_residual" / "ensemble.json").read_text())["config"]
+    assert cal["data"]["split"] == "val" and stored["region_threshold"] == cal["region_threshold"] == 0.05
+    with pytest.raises(SystemExit):   # argparse: the test split is not a choice
+        calibrate_main(["--model-dir", str(tmp_path / "models"), "--method", "fill_residual", "--data", str(data),
+                        "--split", "test"])
+    assert calibrate_main(["--model-dir", str(tmp_path / "nothing"), "--method", "fill_residual",
+                           "--data", str(data)]) == 2

@@ -87,3 +87,55 @@ def calibrate(model: MapCompletionEnsemble, val_ds, device: torch.device, batch_
                             else "highest F1 (no threshold reached the precision floor)"),
             "obstacle_sweep": obstacle_rows, "region_sweep": region_rows,
             "val_cells": {"obstacle": int(obs_true.size), "region": int(reg_true.size)}}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``ctramp-calibrate``: re-choose a trained model's decision thresholds on a validation split."""
+    import argparse
+    import json
+    import sys
+    from pathlib import Path
+
+    from ctramp_inference.models.bundle import load_ensemble, save_ensemble
+    from ctramp_inference.models.serialization import ModelLoadError
+    from ctramp_inference.training.datasets import TripletDataset
+
+    ap = argparse.ArgumentParser(prog="ctramp-calibrate", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--model-dir", required=True, help="model directory; <method>/ensemble.json is rewritten")
+    ap.add_argument("--method", required=True)
+    ap.add_argument("--data", required=True, help="dataset directory with the calibration split")
+    ap.add_argument("--split", default="val", choices=("train", "val"), help="never the test split")
+    ap.add_argument("--samples", type=int, default=0, help="evenly spaced subset (0: all)")
+    ap.add_argument("--min-region-precision", type=float, default=0.88)
+    ap.add_argument("--out", default=None, help="write the sweep here (JSON)")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(2)
+    try:
+        model = load_ensemble(args.model_dir, args.method)
+        ds = TripletDataset(args.data, args.split, model.cfg.map_cells, prefill=model.cfg.joint,
+                            obstacle_threshold_m=model.cfg.observed_obstacle_threshold_m)
+    except (ModelLoadError, FileNotFoundError, ValueError) as exc:
+        print(f"ctramp-calibrate: error: {exc}", file=sys.stderr)
+        return 2
+    if len(ds) == 0:
+        print(f"ctramp-calibrate: error: {args.data}: split {args.split!r} is empty", file=sys.stderr)
+        return 2
+    if 0 < args.samples < len(ds):
+        ds = torch.utils.data.Subset(ds, np.linspace(0, len(ds) - 1, args.samples).round().astype(int).tolist())
+    result = calibrate(model, ds, torch.device("cpu"), 32, min_region_precision=args.min_region_precision)
+    result["data"] = {"dataset": str(args.data), "split": args.split, "samples": len(ds)}
+    model.cfg.obstacle_logit_offset = float(result["obstacle_logit_offset"])
+    model.cfg.region_threshold = float(result["region_threshold"])
+    save_ensemble(model, args.model_dir)
+    if args.out:
+        Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
+    print(f"ctramp-calibrate: {args.method}: obstacle p=0.5 at raw p={result['obstacle_at_chosen']['p']} "
+          f"(IoU {result['obstacle_at_chosen']['iou']:.3f}), region threshold {result['region_threshold']} "
+          f"(precision {result['region_at_chosen']['precision']:.3f}, recall {result['region_at_chosen']['recall']:.3f}; "
+          f"{result['region_rule']}); {len(ds)} {args.split} samples of {args.data}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
