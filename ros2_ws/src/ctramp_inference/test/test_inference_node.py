@@ -85,11 +85,13 @@ def test_corrupt_weights_exit_2(spawn, model_dir, tmp_path):
 
     bad = tmp_path / "models"
     shutil.copytree(model_dir, bad)
-    target = bad / "vae_cl" / "obstacle.safetensors"
+    from ctramp_inference.predictor import required_model_files
+
+    target = bad / required_model_files()[-1]   # a weights file of the node's default method
     target.write_bytes(target.read_bytes()[:100])
     proc = spawn(_node_cmd(bad), name="inference_corrupt")
     assert proc.wait(timeout=60) == 2
-    assert "obstacle.safetensors" in proc.log_path.read_text()
+    assert target.name in proc.log_path.read_text()
 
 
 def test_any_map_geometry_and_bad_input_rejected_by_name(spawn, ros_node, model_dir):
