@@ -71,6 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError) as exc:  # json.JSONDecodeError is a ValueError
         print(f"[{args.name}] error: {exc}", file=sys.stderr, flush=True)
         return CONFIG_ERROR_EXIT
+    except KeyboardInterrupt:  # SIGINT while importing the node modules (torch takes seconds): a clean stop
+        return 0
     return run_nodes(entries, args=None, process_name=args.name, share_clock=not args.separate_clocks)
 
 

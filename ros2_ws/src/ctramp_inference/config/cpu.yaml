@@ -1,7 +1,7 @@
-# cpu preset: trains CTrAMP + the three map-completion ensembles on 2 CPU cores in <= 90 min.
-# Measured (benchmarks/bench_train_step.py, 2 loaded cores): CTrAMP ~1.0 s/step at batch 64,
-# each VAE ensemble ~1.25-1.4 s/step at batch 32 -> 20 + 3 x 14 min = 62 min of training.
-# Budget by time: each stage stops at max_minutes (or --max-minutes) even mid-epoch.
+# cpu preset for 2 CPU cores. fill_residual (the default): 0.37-0.40 s/step at batch 32, 6,000
+# steps in 43.7 min on a quiet Intel Xeon (models/README.md). The thesis stages are time-budgeted:
+# CTrAMP ~1.0 s/step at batch 64, each VAE ensemble 0.8-1.2 s/step at batch 32 (bench_train_step.py)
+# -> 20 + 3 x 14 min. Every stage also stops at max_minutes (or --max-minutes), even mid-epoch.
 name: cpu
 map_cells: 128          # 256 data are 2x2-averaged (known cells only)
 size_m: 30.0

@@ -215,7 +215,10 @@ class InferenceNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    from ctramp_inference.predictor import ModelLoadError
+    try:
+        from ctramp_inference.predictor import ModelLoadError   # imports torch: seconds
+    except KeyboardInterrupt:  # stopped (SIGINT) before the node existed: a clean stop, not a traceback
+        return 0
     return run_node(InferenceNode, "ctramp-inference", args, config_errors=(ModelLoadError,))
 
 if __name__ == "__main__":

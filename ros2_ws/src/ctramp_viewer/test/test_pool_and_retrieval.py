@@ -5,6 +5,8 @@ import json
 from pathlib import Path
 
 import numpy as np
+
+from ctramp_inference.models.ensemble import METHODS
 import pytest
 
 from ctramp_viewer.pool import PoolError, load_pool
@@ -72,7 +74,7 @@ def test_retrieve_ranks_by_similarity(engine) -> None:
 def test_what_if_keeps_observed_cells_for_every_method(engine) -> None:
     stroke = np.array([[5.0, 5.0], [15.0, 20.0], [25.0, 10.0]])
     maps = engine.what_if(0, stroke)
-    assert set(maps) == {"vae", "vae_cl", "vae_traj_raster"}
+    assert set(maps) == set(METHODS)
     observer = engine.pool.heights[0]
     for wm in maps.values():
         obs = np.isfinite(observer)
@@ -87,7 +89,7 @@ def test_page_answers(engine) -> None:
     assert answer["k"] == 4 and [r["rank"] for r in answer["results"]] == [1, 2, 3, 4]
     assert all(r["image"].startswith("data:image/png;base64,") for r in answer["results"])
     whatif = engine.what_if_answer(1, stroke)
-    assert [p["method"] for p in whatif["panels"]] == ["vae", "vae_cl", "vae_traj_raster"]
+    assert [p["method"] for p in whatif["panels"]] == list(METHODS)
     assert engine.pool_map_png(0, with_trajectory=True)[:4] == b"\x89PNG"
 
 

@@ -6,6 +6,8 @@ import subprocess
 import sys
 
 import numpy as np
+
+from ctramp_inference.models.ensemble import METHODS
 import pytest
 from fastapi.testclient import TestClient
 
@@ -84,7 +86,7 @@ def test_retrieval_api(retrieval_client) -> None:
     answer = c.post("/api/retrieve", json={"points": [[3, 3], [12, 20], [25, 5]]}).json()
     assert answer["k"] == 5 and len(answer["results"]) == 5
     whatif = c.post("/api/whatif", json={"points": [[3, 3], [12, 20]], "observer_index": 2}).json()
-    assert len(whatif["panels"]) == 3
+    assert len(whatif["panels"]) == len(METHODS)
     assert c.get("/api/pool/0.png").content[:4] == b"\x89PNG"
     assert c.get("/api/pool/999.png").status_code == 404
 
