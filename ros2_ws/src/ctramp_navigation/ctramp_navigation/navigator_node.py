@@ -168,7 +168,8 @@ class NavigatorNode(Node):
         except ValueError as exc:
             self._warn(f"ground truth ignored: {exc}")
             return
-        if msg.header.frame_id != self.p["frame_id"] or not np.isfinite([*hm.origin_xy_m, hm.resolution_m]).all():
+        if (msg.header.frame_id != self.p["frame_id"] or not np.isfinite([*hm.origin_xy_m, hm.resolution_m]).all()
+                or hm.resolution_m <= 0):
             self._warn(f"ground truth ignored: frame '{msg.header.frame_id}' (expected '{self.p['frame_id']}'), "
                        f"origin {hm.origin_xy_m}, resolution {hm.resolution_m}")
             return

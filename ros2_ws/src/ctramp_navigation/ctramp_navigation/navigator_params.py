@@ -110,6 +110,8 @@ def sample_waypoints(heights: np.ndarray, resolution_m: float, origin_xy_m: tupl
     The spacing is halved until n points fit; ValueError when nothing fits or no height is finite.
     """
     h = np.asarray(heights, np.float32)
+    if not (np.isfinite(resolution_m) and resolution_m > 0):
+        raise ValueError(f"resolution must be a positive number of metres, got {resolution_m}")
     if not np.isfinite(h).any():
         raise ValueError("no finite height")
     h = np.where(np.isfinite(h), h, np.nanmin(h)).astype(np.float32)
