@@ -210,7 +210,8 @@ class NavigatorNode(Node):
         self.cmd_pub.publish(cmd)
         for ev in self.nav.pop_events() if self.explorer is None else self.explorer.pop_events():
             if ev.reason in ("outside_map", "in_obstacle"):
-                self.get_logger().warning(f"goal {np.round(ev.goal_xy, 2).tolist()} skipped: {ev.reason}")
+                self.get_logger().warning(f"goal {np.round(ev.goal_xy, 2).tolist()} skipped: {ev.reason}",
+                                          throttle_duration_sec=5.0)   # a bad route skips goals in bursts
             self._publish_status(ev)
         if self.p["task"] == "patrol" and self.gt is not None and self.nav.state is NavState.FINISHED:
             self._new_route()
