@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from ctramp_inference.models.bundle import load_ensemble, save_ensemble
     from ctramp_inference.models.serialization import ModelLoadError
-    from ctramp_inference.training.datasets import TripletDataset
+    from ctramp_inference.training.datasets import TripletDataset, evenly_spaced_subset
 
     ap = argparse.ArgumentParser(prog="ctramp-calibrate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -121,8 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     if len(ds) == 0:
         print(f"ctramp-calibrate: error: {args.data}: split {args.split!r} is empty", file=sys.stderr)
         return 2
-    if 0 < args.samples < len(ds):
-        ds = torch.utils.data.Subset(ds, np.linspace(0, len(ds) - 1, args.samples).round().astype(int).tolist())
+    ds = evenly_spaced_subset(ds, args.samples)
     result = calibrate(model, ds, torch.device("cpu"), 32, min_region_precision=args.min_region_precision)
     result["data"] = {"dataset": str(args.data), "split": args.split, "samples": len(ds)}
     model.cfg.obstacle_logit_offset = float(result["obstacle_logit_offset"])

@@ -78,6 +78,13 @@ def open_split(dataset_dir: Path, split: str, cells: int | None) -> tuple[float,
     return float(manifest["size_m"]), int(cells or manifest["map_cells"]), info
 
 
+def evenly_spaced_subset(ds: Dataset, n: int) -> Dataset:
+    """A fixed, evenly spaced subset of ``n`` samples (the whole dataset when n <= 0 or n >= len)."""
+    if n <= 0 or n >= len(ds):
+        return ds
+    return torch.utils.data.Subset(ds, np.linspace(0, len(ds) - 1, n).round().astype(int).tolist())
+
+
 class TripletDataset(Dataset):
     """Items: input_height, target_height (S, S) float32 NaN unknown [m], gt_obstacle (S, S) float32,
     tokens, attention_mask (250,) int64, raster (S, S) float32 (rasterized peer trajectory), and

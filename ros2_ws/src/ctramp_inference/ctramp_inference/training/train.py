@@ -52,7 +52,7 @@ from ctramp_inference.models.serialization import ModelLoadError
 from ctramp_inference.training.calibration import calibrate
 from ctramp_inference.training.configs import PresetConfig, StageTrainConfig, load_preset
 from ctramp_inference.training import distributed
-from ctramp_inference.training.datasets import PairDataset, TripletDataset
+from ctramp_inference.training.datasets import PairDataset, TripletDataset, evenly_spaced_subset
 from ctramp_inference.training.distributed import DistInfo, RankSplitSampler
 from ctramp_inference.training.preflight import check_dataset, check_run_dir
 from ctramp_inference.training.run_log import MetricsLog, seed_everything
@@ -71,13 +71,6 @@ def _lr_at(step: int, cfg: StageTrainConfig, total_steps: int) -> float:
         frac = min(1.0, (step - cfg.warmup_steps) / (total_steps - cfg.warmup_steps))
         return cfg.lr * (cfg.min_lr_frac + (1.0 - cfg.min_lr_frac) * 0.5 * (1.0 + math.cos(math.pi * frac)))
     return cfg.lr
-
-
-def _val_subset(ds, n: int):
-    """A fixed, evenly spaced subset of ``n`` samples (all when n <= 0 or n >= len)."""
-    if n <= 0 or n >= len(ds):
-        return ds
-    return torch.utils.data.Subset(ds, np.linspace(0, len(ds) - 1, n).round().astype(int).tolist())
 
 
 def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, device: torch.device,
@@ -128,7 +121,7 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
     loader = DataLoader(train_ds, batch_size=batch_size, sampler=sampler, drop_last=drop_last,
                         generator=shuffle_gen)
 
-    val_ds = _val_subset(val_ds, tcfg.val_samples)
+    val_ds = evenly_spaced_subset(val_ds, tcfg.val_samples)
     total_steps = tcfg.max_steps if tcfg.max_steps > 0 else n_epochs * len(loader)
     ckpt_path = stage_dir / "checkpoint.pt"
     start_epoch, step, best_val, stale, skip = 0, 0, math.inf, 0, 0
@@ -144,7 +137,7 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
         if ckpt.get("stopped"):
             log(f"[{stage}] already stopped ({ckpt['stopped']}); nothing to train")
             if tcfg.calibrate and stage != "ctramp" and dinfo.is_main:   # idempotent: raw logits
-                _calibrate_export(stage, model_dir, stage_dir, _val_subset(val_ds, tcfg.val_samples),
+                _calibrate_export(stage, model_dir, stage_dir, val_ds,
                                   device, tcfg.batch_size, log)
             return {}
     metrics_log = MetricsLog(stage_dir / "metrics.csv", resume and ckpt_path.is_file())
