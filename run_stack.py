@@ -13,7 +13,7 @@ name. Supervision policy (see README "Supervision"): a child that exits is repor
 with its exit code; per-robot nodes and the relay are restarted up to --max-restarts times,
 except on exit code 2 (configuration error: missing/corrupt model, bad parameter), which shuts
 the stack down, as does the death of the sim or the recorder. Each start is a fresh run in
-<log-dir>/<run>/ (mapping checkpoints in its checkpoints/); --resume continues the last one. Ctrl-C / SIGTERM stops every
+<log-dir>/<run>/ (mapping and navigator checkpoints in its checkpoints/); --resume continues the last one. Ctrl-C / SIGTERM stops every
 child within 5 s (SIGINT, then SIGTERM, then SIGKILL) and finalizes a recording.
 """
 from __future__ import annotations
@@ -70,7 +70,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="also write each child's log here; runs (with their map checkpoints) live in "
                         "<log-dir>/<run>/ (default logs/)")
     p.add_argument("--resume", action="store_true",
-                   help="continue the last run: mapping nodes restore its checkpoints (default: a fresh run)")
+                   help="continue the last run: mapping and navigator nodes restore its checkpoints (default: a fresh run)")
     p.add_argument("--status-period", type=float, default=2.0, help="status line period [s]")
     p.add_argument("--task", choices=("patrol", "explore", "waypoints"), default="patrol",
                    help="patrol (default): each robot drives sampled routes, a new one after each, for as "

@@ -118,12 +118,13 @@ def build_specs(args) -> list[ChildSpec]:
     for k, rid in enumerate(robots, start=1):
         common = {"use_sim_time": sim_time, "robot_id": rid}
         run_dir = getattr(args, "run_dir", None)
-        mapping = {**common, "checkpoint_dir": str(checkpoint_dir(run_dir))} if run_dir else common
+        ckpt = {"checkpoint_dir": str(checkpoint_dir(run_dir))} if run_dir else {}   # mapping, navigator
+        mapping = {**common, **ckpt}
         specs.append(ChildSpec(f"mapping.{rid}", [py, "-m", "ctramp_mapping.mapping_node",
                                                   *ros_args(f"/{rid}", mapping, pf)], restartable=True))
         if not args.no_sim or getattr(args, "navigate", False):
             specs.append(ChildSpec(f"navigator.{rid}", [py, "-m", "ctramp_navigation.navigator_node", *ros_args(
-                f"/{rid}", {**common, "seed": args.seed * 10 + k, "task": getattr(args, "task", "patrol")}, pf)],
+                f"/{rid}", {**common, **ckpt, "seed": args.seed * 10 + k, "task": getattr(args, "task", "patrol")}, pf)],
                 restartable=True))
         if not args.no_inference:
             specs.append(ChildSpec(f"inference.{rid}", [py, "-m", "ctramp_inference.inference_node", *ros_args(
@@ -269,7 +270,7 @@ def run(args) -> int:
         printer.line(f"[run_stack] error: {exc}")
         return CONFIG_ERROR_EXIT
     printer.line(f"[run_stack] {'resuming' if getattr(args, 'resume', False) else 'fresh'} run {args.run_dir} "
-                 f"(map checkpoints in {checkpoint_dir(args.run_dir)})")
+                 f"(map and navigator checkpoints in {checkpoint_dir(args.run_dir)})")
     specs = compose(build_specs(args), getattr(args, "compose", DEFAULT_COMPOSE))
     sup = Supervisor(specs, printer, args.log_dir, args.max_restarts)
 

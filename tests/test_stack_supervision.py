@@ -80,6 +80,8 @@ def test_global_node_death_stops_the_stack():
     sup = Supervisor([_spec("sim", "import sys; sys.exit(1)", restartable=False),
                       _spec("mapping.robot1", OBEDIENT)], Lines(), None, 2)
     sup.start_all()
+    # its SIGINT handler must be in place before the stop, or it exits 1 (a race on a loaded machine)
+    assert sup.printer.wait_for("[mapping.robot1] ready")
     assert _poll_until(sup, lambda: sup.failure is not None)
     assert sup.failure == "sim exited with code 1"
     sup.stop_all()

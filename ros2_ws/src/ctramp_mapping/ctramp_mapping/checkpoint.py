@@ -1,7 +1,8 @@
 """Crash-safe checkpoints of a robot's elevation map and own trajectory, plain numpy (no rclpy).
 
-One ``.npz`` file per robot (``<dir>/<robot_id>.mapping.npz``), written atomically: a temp file
-in the same directory, fsync, ``os.replace``, fsync of the directory. A reader therefore sees
+One ``.npz`` file per robot (``<dir>/<robot_id>.mapping.npz``), written atomically
+(ctramp_common.atomic_file: a temp file in the same directory, fsync, ``os.replace``, fsync of
+the directory). A reader therefore sees
 either the previous complete checkpoint or the new one, never a half-written file, even when the
 writer is killed with SIGKILL mid-write.
 
@@ -18,14 +19,13 @@ so a refused checkpoint is never half-loaded.
 """
 from __future__ import annotations
 
-import os
-import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ctramp_common.atomic_file import CheckpointError, atomic_write, move_aside
 from ctramp_mapping.elevation_map import ElevationMap, ElevationMapConfig
 from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
 
@@ -34,10 +34,6 @@ LAYER_DTYPES: dict[str, type] = {
     "elevation": np.float32, "variance": np.float32, "known": np.bool_, "observation_count": np.uint32,
     "point_count": np.uint32, "last_update_s": np.float64, "strikes": np.uint8,
 }
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that must not be loaded; the message says why."""
 
 
 @dataclass(frozen=True)
@@ -60,8 +56,6 @@ def checkpoint_path(directory: Path | str, robot_id: str) -> Path:
 
 def save_checkpoint(path: Path | str, robot_id: str, emap: ElevationMap, trajectory: TrajectoryRecorder) -> None:
     """Write the map and trajectory to ``path`` atomically (OSError on a full or read-only disk)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     cfg = emap.config
     arrays = {
         "format_version": np.int64(FORMAT_VERSION), "robot_id": np.str_(robot_id),
@@ -72,31 +66,10 @@ def save_checkpoint(path: Path | str, robot_id: str, emap: ElevationMap, traject
         "trajectory_xyz": np.asarray(trajectory.xyz, np.float64),
         **emap.state_layers(),
     }
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)
+    def write(f) -> None:
+        np.savez(f, **arrays)
 
-
-def _fsync_dir(directory: Path) -> None:
-    """Make the rename itself durable (POSIX; a no-op where directories cannot be opened)."""
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+    atomic_write(path, write)
 
 
 def _read_all(path: Path) -> dict[str, np.ndarray]:
@@ -181,9 +154,8 @@ class Checkpointer:
         except FileNotFoundError:
             return None
         except CheckpointError as exc:
-            aside = self.path.with_name(self.path.name + ".refused")
             try:
-                os.replace(self.path, aside)
+                aside = move_aside(self.path)
             except OSError:
                 raise exc from None
             raise CheckpointError(f"{exc} (moved aside to {aside.name})") from None

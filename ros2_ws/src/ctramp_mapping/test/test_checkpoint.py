@@ -81,7 +81,9 @@ def test_write_is_atomic_old_checkpoint_survives_a_failed_write(tmp_path: Path, 
     def crash(*args, **kwargs):
         raise OSError("disk full (simulated)")
 
-    monkeypatch.setattr(ck.os, "replace", crash)
+    import ctramp_common.atomic_file as atomic_file
+
+    monkeypatch.setattr(atomic_file.os, "replace", crash)
     with pytest.raises(OSError, match="disk full"):
         ck.save_checkpoint(path, "robot1", bigger, traj)
     assert path.read_bytes() == before                                   # old one intact

@@ -10,7 +10,8 @@
 std_msgs/Header header        # frame_id: "map"; stamp: relay send time
 string source_robot_id        # robot whose trajectory this is, e.g. "robot2"
 string destination_robot_id   # robot this update is delivered to, e.g. "robot1"
-uint64 sequence               # per-link message counter, starting at 0, +1 per message sent (dropped ones included)
+uint64 sequence               # per-link message counter, +1 per message sent (dropped ones included); starts at the
+                              # relay's start time in microseconds, so it keeps increasing across relay restarts
 uint32 total_points           # length of the source's full trajectory when this update was sent
 bool full                     # true when segment carries the whole trajectory from index 0
 Trajectory segment            # the points carried; segment.robot_id == source_robot_id

@@ -76,6 +76,25 @@ class Navigator:
         self._state = NavState.ACTIVE if len(wp) else NavState.IDLE
         self._reset_goal_state(None)
 
+    def progress(self) -> tuple[np.ndarray, int, bool, dict[str, int]]:
+        """(waypoints, goal index, finished, counters): what a restarted navigator needs to go on."""
+        return (self._waypoints.copy(), self._goal_index, self._state is NavState.FINISHED,
+                {k: int(v) for k, v in self._stats.items()})
+
+    def restore_progress(self, waypoints: np.ndarray, goal_index: int, finished: bool,
+                         stats: dict[str, int]) -> None:
+        """Go on with a route at goal_index (after a restart); ValueError on an inconsistent one."""
+        wp = np.asarray(waypoints, np.float64).reshape(-1, 2)
+        if not 0 <= int(goal_index) < max(len(wp), 1) or (len(wp) == 0 and goal_index):
+            raise ValueError(f"goal index {goal_index} is outside a route of {len(wp)} waypoints")
+        if set(stats) != set(self._stats) or any(int(v) < 0 for v in stats.values()):
+            raise ValueError(f"counters {sorted(stats)} are not the navigator's {sorted(self._stats)}")
+        self.set_waypoints(wp)
+        self._goal_index = int(goal_index)
+        if finished and len(wp):
+            self._state = NavState.FINISHED
+        self._stats.update({k: int(v) for k, v in stats.items()})
+
     def update_map(self, grid: np.ndarray, resolution_m: float,
                    origin_xy: tuple[float, float] = (0.0, 0.0)) -> None:
         """New obstacle layer A[j, i]: 1 obstacle, 0 free, -1/NaN unknown (0..100 also accepted)."""

@@ -9,6 +9,9 @@ no `waypoints` are given, /world/ground_truth (ctramp_msgs/HeightMap) to sample 
 in the largest traversable region. task: waypoints (the route once), patrol (a new route after
 each, so the robot keeps moving), explore (frontiers of the working map, ctramp_navigation.
 exploration; ends with state finished, reason no_reachable_frontier, when none is left).
+Crash recovery: with checkpoint_dir set, the progress (route, goal index, counters) is
+checkpointed (ctramp_navigation.progress_checkpoint) and a restarted navigator goes on with the
+goal it was driving to instead of starting its route again.
 A goal outside the map or inside an observed obstacle is skipped with a warning.
 Publishes cmd_vel at control_rate_hz, `plan` (nav_msgs/Path) on every new plan and
 `goal_status` (std_msgs/String, JSON: goal_index, goal_xy, state active|recovering|reached|
@@ -33,6 +36,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from std_msgs.msg import String
 
+from ctramp_common.atomic_file import CheckpointError
 from ctramp_common.conversions import heightmap_from_msg, occupancy_grid_to_array, path_msg, stamp_to_s
 from ctramp_common.node_runtime import run_node
 from ctramp_common.qos import MAP_QOS, SENSOR_QOS, STATUS_QOS
@@ -43,6 +47,7 @@ from ctramp_navigation.map_inputs import grid_problem, status_body
 from ctramp_navigation.navigator import Navigator, NavState
 from ctramp_navigation.navigator_params import (PARAMETERS, explorer_config, given_waypoints, navigator_config,
                                                 sample_waypoints)
+from ctramp_navigation.progress_checkpoint import NavProgress, ProgressCheckpointer, apply_progress, capture_progress
 
 
 class NavigatorNode(Node):
@@ -54,6 +59,10 @@ class NavigatorNode(Node):
             descriptor = ParameterDescriptor(description=desc, dynamic_typing=default == [])
             p[name] = self.declare_parameter(name, default, descriptor).value
         self.p = p
+        if not p["checkpoint_period_s"] > 0:
+            raise ValueError(f"parameter checkpoint_period_s must be > 0, got {p['checkpoint_period_s']}")
+        self.robot_id = p["robot_id"] or self.get_namespace().strip("/").replace("/", "_") or "robot"
+        self.checkpoints = ProgressCheckpointer(p["checkpoint_dir"], self.robot_id) if p["checkpoint_dir"] else None
         self.nav = Navigator(navigator_config(p))  # raises ValueError naming the bad field
         ex_cfg = explorer_config(p)
         self.explorer = Explorer(self.nav, ex_cfg) if ex_cfg is not None else None
@@ -79,13 +88,16 @@ class NavigatorNode(Node):
         if p["prediction_topic"]:
             self.create_subscription(HeightMap, p["prediction_topic"], self._on_prediction, MAP_QOS)
         self.gt_sub = None
-        if self.explorer is not None:
-            pass  # goals come from the map's frontiers
-        elif len(wp):
+        if self.explorer is None and len(wp):
             self.nav.set_waypoints(wp)
-        else:
+        restored = self._restore_progress(wp)
+        if self.explorer is None and not len(wp) and (not restored or p["task"] == "patrol"):
+            # a restored sampled route goes on as it was; patrol still needs the ground truth for the next
             self.gt_sub = self.create_subscription(HeightMap, p["ground_truth_topic"],
                                                    self._on_ground_truth, MAP_QOS)
+        self._route_restored = restored
+        if self.checkpoints is not None:
+            self.create_timer(p["checkpoint_period_s"], self.save_checkpoint)
         self.create_timer(1.0 / p["control_rate_hz"], self._on_control)
         self.create_timer(1.0, lambda: self._publish_status(None))
         self.get_logger().info(f"navigator up: {len(wp)} waypoints given, map "
@@ -174,7 +186,9 @@ class NavigatorNode(Node):
                        f"origin {hm.origin_xy_m}, resolution {hm.resolution_m}")
             return
         self.gt = hm
-        if not self._new_route():
+        if self._route_restored:
+            self._route_restored = False  # the restored route goes on; this ground truth samples the next
+        elif not self._new_route():
             return
         self.destroy_subscription(self.gt_sub)
         self.gt_sub = None
@@ -208,13 +222,16 @@ class NavigatorNode(Node):
         cmd = Twist()
         cmd.linear.x, cmd.angular.z = float(v), float(w)
         self.cmd_pub.publish(cmd)
-        for ev in self.nav.pop_events() if self.explorer is None else self.explorer.pop_events():
+        events = self.nav.pop_events() if self.explorer is None else self.explorer.pop_events()
+        for ev in events:
             if ev.reason in ("outside_map", "in_obstacle"):
                 self.get_logger().warning(f"goal {np.round(ev.goal_xy, 2).tolist()} skipped: {ev.reason}",
                                           throttle_duration_sec=5.0)   # a bad route skips goals in bursts
             self._publish_status(ev)
         if self.p["task"] == "patrol" and self.gt is not None and self.nav.state is NavState.FINISHED:
             self._new_route()
+        if events:
+            self.save_checkpoint()
         plans = self.nav.stats["plans"]
         if plans != self.published_plans and self.nav.path is not None:
             self.published_plans = plans
@@ -243,8 +260,37 @@ class NavigatorNode(Node):
                            self.explorer.reached if self.explorer else None, self._now_s())
         self.status_pub.publish(String(data=json.dumps(body)))
 
+    # ------------------------------------------------------- crash recovery
+    def _progress(self) -> NavProgress:
+        return capture_progress(self.robot_id, self.p["task"], self.nav, self.explorer, self.routes)
+
+    def _restore_progress(self, given: np.ndarray) -> bool:
+        if self.checkpoints is None:
+            return False
+        try:
+            progress = self.checkpoints.restore(self.p["task"], given)
+            if progress is None:
+                return False
+            apply_progress(progress, self.nav, self.explorer)
+        except (CheckpointError, ValueError) as exc:
+            self.get_logger().warning(f"navigator checkpoint refused, starting the route afresh: {exc}")
+            return False
+        self.routes = progress.routes
+        self.get_logger().info(f"restored {self.checkpoints.path}: goal {progress.goal_index + 1} of "
+                               f"{len(progress.waypoints)}, {progress.stats['reached']} reached, route {progress.routes}")
+        return bool(len(progress.waypoints)) or self.explorer is not None
+
+    def save_checkpoint(self) -> None:
+        if self.checkpoints is None:
+            return
+        try:
+            self.checkpoints.save_if_changed(self._progress())
+        except OSError as exc:
+            self.get_logger().warning(f"could not write {self.checkpoints.path}: {exc}", throttle_duration_sec=30.0)
+
     def on_shutdown(self) -> None:
         """Stop the robot: a final zero cmd_vel, waited for so the reliable sample gets out."""
+        self.save_checkpoint()
         self.cmd_pub.publish(Twist())
         self.cmd_pub.wait_for_all_acked(Duration(seconds=1.0))
         self.get_logger().info(f"navigator stopping: {self.nav.stats}")

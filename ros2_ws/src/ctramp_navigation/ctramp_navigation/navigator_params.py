@@ -53,6 +53,11 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "max_recoveries_per_goal": (3, "recoveries before a goal is skipped"),
     "max_plan_failures": (2, "consecutive 'no path' answers before a goal is skipped"),
     "goal_timeout_s": (0.0, "[s] per-goal time limit, 0 = none"),
+    "robot_id": ("", "robot id naming the checkpoint file; '' = the node's namespace (robot1 in /robot1)"),
+    "checkpoint_dir": ("", "directory of the progress checkpoint (<robot_id>.navigator.json: route, goal "
+                       "index, counters), restored at start and written on every goal event, every "
+                       "checkpoint_period_s and at shutdown; '' = off (run_stack.py sets its run directory)"),
+    "checkpoint_period_s": (5.0, "[s] period of checkpoint writes while the progress changes (> 0)"),
 }
 
 

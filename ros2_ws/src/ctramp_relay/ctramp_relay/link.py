@@ -74,12 +74,12 @@ class LinkStats:
 class RadioLink:
     """State of the directed link source_id -> destination_id."""
 
-    def __init__(self, source_id: str, destination_id: str, config: RadioConfig) -> None:
+    def __init__(self, source_id: str, destination_id: str, config: RadioConfig, first_sequence: int = 0) -> None:
         self.source_id = source_id
         self.destination_id = destination_id
         self.config = config
         self.stats = LinkStats()
-        self.sequence = 0
+        self.sequence = int(first_sequence)   # next message's sequence (see RadioNetwork: sequence_base)
         self.is_open = False
         self._state = np.empty(0, dtype=np.int8)
         self._resend = np.empty(0, dtype=bool)  # delivered before a resync, not yet resent

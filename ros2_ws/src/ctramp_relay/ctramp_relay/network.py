@@ -13,6 +13,19 @@ from .range_gate import RangeGate
 from .trajectory_store import StoreResult, TrajectoryStore
 
 
+def incarnation_sequence_base(wall_time_s: float) -> int:
+    """First sequence of a relay started at wall_time_s (seconds since the Unix epoch): its
+    start time in microseconds.
+
+    A link's sequence is then start_us + messages sent. A restarted relay numbers from above
+    anything its previous run sent as long as that run sent less than one message per
+    microsecond of its life (a relay ticks at a few Hz), so sequences keep increasing across
+    restarts and receivers can still tell a source restart from a late message."""
+    if not (math.isfinite(wall_time_s) and wall_time_s >= 0):
+        raise ValueError(f"wall_time_s must be finite and >= 0, got {wall_time_s}")
+    return int(wall_time_s * 1e6)
+
+
 class RadioNetwork:
     """Relays trajectories between every pair of robots while they are in range.
 
@@ -20,7 +33,13 @@ class RadioNetwork:
     position is unknown is out of range of everyone.
     """
 
-    def __init__(self, robot_ids: Iterable[str], config: RadioConfig | None = None) -> None:
+    def __init__(self, robot_ids: Iterable[str], config: RadioConfig | None = None, sequence_base: int = 0) -> None:
+        """sequence_base: every link numbers its messages from here. The relay node passes
+        ``incarnation_sequence_base()``, so that a restarted relay's messages still carry higher
+        sequences than everything its previous run sent, and receivers keep telling a source
+        restart (a newer message with fewer points) from a late one."""
+        if not 0 <= int(sequence_base) < 2 ** 63:
+            raise ValueError(f"sequence_base must be in [0, 2**63), got {sequence_base}")
         self.robot_ids = list(robot_ids)
         if len(self.robot_ids) < 2:
             raise ValueError(f"robot_ids needs at least two robots, got {self.robot_ids}")
@@ -31,7 +50,7 @@ class RadioNetwork:
         self.positions: dict[str, tuple[float, float]] = {}
         self.gates = {pair: RangeGate(self.config.comm_range_m, self.config.hysteresis_m)
                       for pair in itertools.combinations(self.robot_ids, 2)}
-        self.links = {(s, d): RadioLink(s, d, self.config)
+        self.links = {(s, d): RadioLink(s, d, self.config, int(sequence_base))
                       for s, d in itertools.permutations(self.robot_ids, 2)}
 
     # --- inputs ---------------------------------------------------------------

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import re
 import sys
+import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -32,6 +33,7 @@ from ctramp_common.conversions import float32_array, float64_array
 from ctramp_common.node_runtime import run_node
 from ctramp_common.qos import PEER_QOS, SENSOR_QOS, TRAJECTORY_QOS
 from ctramp_relay import RadioConfig, RadioNetwork, Transmission
+from ctramp_relay.network import incarnation_sequence_base
 
 
 _ROBOT_ID = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
@@ -107,7 +109,7 @@ class RelayNode(Node):
                                      "heightmap_width_cells", "heightmap_height_cells", "heightmap_layers",
                                      "seed")},
                 dropout_segments_frac=tuple(zip(segs[0::2], segs[1::2])))
-            self.network = RadioNetwork(self.robot_ids, cfg)
+            self.network = RadioNetwork(self.robot_ids, cfg, incarnation_sequence_base(time.time()))
         except ValueError as exc:
             text = str(exc).replace("dropout_segments_frac", "dropout_segments")
             raise ValueError(f"invalid relay parameter: {text}") from exc

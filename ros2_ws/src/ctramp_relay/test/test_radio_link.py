@@ -301,3 +301,41 @@ def test_resync_with_drops_counts_every_resent_transmission() -> None:
     assert team.rx["robot2"].contiguous_length("robot1") == 300
     dropped_points = link.stats.points_sent - sent_before - 300
     assert link.stats.points_resent == 300 + dropped_points >= 300
+
+
+def test_restarted_relay_keeps_sequences_increasing_so_a_source_restart_is_still_seen() -> None:
+    from ctramp_relay.network import incarnation_sequence_base
+
+    cfg = RadioConfig(comm_range_m=10.0, latency_s=0.0)
+    first_run = Team(cfg, n_points=300)
+    first_run.net = RadioNetwork(["robot1", "robot2"], cfg, incarnation_sequence_base(1_000.0))
+    for rid, off in (("robot1", 0.0), ("robot2", 50.0)):
+        assert first_run.net.update_trajectory(rid, 0, *line_trajectory(300, off)).accepted
+    first_run.place(5.0)
+    first_run.run(20)
+    rx = first_run.rx["robot1"]
+    assert rx.contiguous_length("robot2") == 300
+    last_seq = max(tx.sequence for tx in first_run.delivered if tx.source_robot_id == "robot2")
+    # The relay restarts 3 s later, and robot2 has restarted its recording (20 points).
+    second = RadioNetwork(["robot1", "robot2"], cfg, incarnation_sequence_base(1_003.0))
+    s, x, y = line_trajectory(20, 90.0)
+    assert second.update_trajectory("robot2", 0, s, x, y).accepted
+    second.update_position("robot1", 0.0, 0.0)
+    second.update_position("robot2", 5.0, 0.0)
+    out = [tx for t in range(5) for tx in second.tick(t * DT_S) if tx.destination_robot_id == "robot1"]
+    assert out and min(tx.sequence for tx in out) > last_seq
+    results = [rx.add(tx.source_robot_id, tx.first_index, tx.x, tx.y, tx.z, tx.stamps, tx.total_points,
+                      tx.full, tx.sequence, tx.destination_robot_id) for tx in out]
+    assert results[0].reason == "reset"
+    np.testing.assert_allclose(rx.trajectory("robot2")[:, 1], y.astype(np.float32))
+
+
+def test_sequence_base_is_checked() -> None:
+    from ctramp_relay.network import incarnation_sequence_base
+
+    assert incarnation_sequence_base(1.5) == 1_500_000
+    for bad in (float("nan"), -1.0, float("inf")):
+        with pytest.raises(ValueError, match="wall_time_s"):
+            incarnation_sequence_base(bad)
+    with pytest.raises(ValueError, match="sequence_base"):
+        RadioNetwork(["a", "b"], RadioConfig(), -5)
