@@ -1,7 +1,9 @@
-# cpu: the Shrestha et al. baseline sized for this 2-core CPU (data ~5-25 min, by load; training <= 30 min).
+# cpu: the Shrestha et al. baseline sized for this 2-core CPU (data ~5-25 min, by load; training <= 60 min).
 # Differences from config/paper.yaml: half-width network (16/32/64; the latent stays 16x16x20),
-# bf16 autocast (AMX), a 30-minute training budget and ~6,000 training crops from 240 plans
-# instead of 1.5 M crops. Loss, optimizer, lr, weight decay, batch and KL weight are the paper's.
+# bf16 autocast (AMX), a 60-minute training budget (issue 20's limit), ~6,000 training crops from
+# 240 plans instead of 1.5 M crops, and obstacle-weighted BCE (weight 3 on obstacle cells, as the
+# thesis's obstacle VAE; obstacles are ~10% of the unknown target cells). Optimizer, lr, weight
+# decay, batch and KL weight are the paper's.
 name: cpu
 seed: 0
 generator:
@@ -40,11 +42,12 @@ train:
   optimizer: adam
   lr: 1.0e-3
   weight_decay: 5.0e-3
-  epochs: 10
-  max_minutes: 30.0
+  epochs: 20                    # the 60-minute budget stops it first on this CPU (~12 epochs)
+  max_minutes: 60.0
   bce_weight: 0.99
   kl_weight: 0.01
-  obstacle_pos_weight: 1.0
+  obstacle_pos_weight: 3.0
+  init_from: ""                 # a model dir to fine-tune from; "" = random init
   augment: dihedral
   grad_clip: 0.0
   threshold: 0.5

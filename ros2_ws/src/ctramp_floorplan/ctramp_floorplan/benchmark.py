@@ -8,6 +8,11 @@ precision and recall (metrics.py; ``target`` and ``unknown`` scorings), a 95% bo
 plans, and prediction time (CPU, per batch of 32 and per single crop). It writes report.md,
 metrics.json, sample_crops.png and confusion_matrix.png to --out. It refuses to run when the
 split's plans overlap the model's training plans.
+
+Obstacle recall is compared at equal precision too (pr_curve.py): pr_curve.png is the network's
+precision-recall curve over the split's target masks with the fills' operating points marked, and
+the ``model_eq_<fill>`` rows read the network at the threshold where its precision on the
+``--calibrate-split`` (val) crops matches that fill's, so no threshold is chosen on test.
 """
 from __future__ import annotations
 
@@ -25,7 +30,9 @@ from ctramp_floorplan.crops import score_masks
 from ctramp_floorplan.dataset import load_manifest, load_split
 from ctramp_floorplan.metrics import bootstrap_ci, confusion, summarize
 from ctramp_floorplan.model import load_model, predict_obstacle_prob
-from ctramp_floorplan.report import PAPER, plot_confusions, plot_samples, write_report
+from ctramp_floorplan.pr_curve import (THRESHOLDS, at_precision, average_precision, f1_scores, pr_counts,
+                                       precision_recall)
+from ctramp_floorplan.report import PAPER, equal_precision_verdict, plot_confusions, plot_pr, plot_samples, write_report
 from ctramp_floorplan.sysinfo import cpu_model
 
 SCORINGS = ("target", "unknown")
@@ -41,28 +48,38 @@ def _leakage(manifest: dict, split: str, meta: dict) -> str:
     return f"plan seeds [{lo}, {hi}) are in both the {split} split and the training data" if lo < hi else ""
 
 
-THRESHOLD_GRID = np.round(np.arange(0.05, 0.951, 0.05), 2)
+def _finite(v: np.ndarray) -> list:
+    """JSON-safe: NaN (no cell predicted obstacle) as null."""
+    return [round(float(x), 5) if np.isfinite(x) else None for x in v]
 
 
-def calibrate_threshold(model: torch.nn.Module, codes: np.ndarray, target_cells: int, batch_size: int,
-                        grid: np.ndarray = THRESHOLD_GRID) -> dict:
-    """The threshold with the best obstacle F1 on ``codes`` (validation crops), unknown cells."""
-    counts = np.zeros((len(grid), 4), np.int64)
-    for i0 in range(0, codes.shape[0], batch_size):
-        batch = np.array(codes[i0:i0 + batch_size])
-        masks = score_masks(batch, target_cells)
-        p = predict_obstacle_prob(model, torch.from_numpy(batch), target_cells).numpy()
-        for k, t in enumerate(grid):
-            counts[k] += confusion(p > t, masks["truth_obstacle"], masks["unknown"]).sum(axis=0)
-    f1 = [2 * tp / max(2 * tp + fp + fn, 1) for _, fp, fn, tp in counts]
+def calibrate(model: torch.nn.Module, codes: np.ndarray, target_cells: int, batch_size: int) -> dict:
+    """Operating points chosen on validation crops, so none is tuned on the test split.
+
+    - ``threshold``: best obstacle F1 on the unknown target cells;
+    - ``equal_precision[fill]``: the most-recall threshold whose obstacle precision on the paper's
+      ``target`` scoring is at least that plain fill's precision on the same crops (None if the
+      network never gets that precise).
+    """
+    res = evaluate(model, codes, target_cells, {"model": 0.5, **{m: 0.5 for m in BASELINES}}, batch_size,
+                   np.zeros(len(codes), bool))
+    f1 = f1_scores(res["pr"]["unknown"])
     best = int(np.argmax(f1))
-    return {"threshold": float(grid[best]), "val_obstacle_f1": float(f1[best]), "val_crops": int(codes.shape[0]),
-            "grid": grid.tolist(), "val_f1": [round(float(v), 4) for v in f1]}
+    equal = {}
+    for m in BASELINES:
+        fill_s = summarize(res["counts"][m]["target"])
+        point = at_precision(res["pr"]["target"], fill_s["obstacle_precision"])
+        equal[m] = point and {**point, "fill_precision": fill_s["obstacle_precision"],
+                              "fill_recall": fill_s["obstacle_recall"]}
+    return {"threshold": float(THRESHOLDS[best]), "val_obstacle_f1": float(f1[best]), "val_crops": int(codes.shape[0]),
+            "val_average_precision": {s: average_precision(c) for s, c in res["pr"].items()},
+            "equal_precision": equal}
 
 
 def evaluate(model: torch.nn.Module, codes: np.ndarray, target_cells: int, thresholds: dict[str, float],
              batch_size: int, keep: np.ndarray) -> dict:
-    """Per-crop confusion counts per method and scoring, timings, and predictions for ``keep``.
+    """Per-crop confusion counts per method and scoring, timings, predictions for ``keep``, and
+    the network's PR-curve counts per scoring (pr_curve.THRESHOLDS).
 
     ``thresholds`` maps each method to its obstacle threshold; a method named ``model...`` is the
     network's probability read at that threshold (so one forward pass serves every model row).
@@ -72,12 +89,15 @@ def evaluate(model: torch.nn.Module, codes: np.ndarray, target_cells: int, thres
     counts = {m: {s: np.zeros((n, 4), np.int64) for s in SCORINGS} for m in methods}
     kept = {m: {} for m in methods}
     times = {m: [] for m in methods}
+    pr = {s: np.zeros((len(THRESHOLDS), 4), np.int64) for s in SCORINGS}
     for i0 in range(0, n, batch_size):
         batch = np.array(codes[i0:i0 + batch_size])  # a writable copy of the memory map
         masks = score_masks(batch, target_cells)
         t = time.perf_counter()
         p = predict_obstacle_prob(model, torch.from_numpy(batch), target_cells).numpy()
         times["model"].append((time.perf_counter() - t, len(batch)))
+        for s in SCORINGS:
+            pr[s] += pr_counts(p, masks["truth_obstacle"], masks[s])
         probs = {m: p for m in methods if m.startswith("model")}
         for m in BASELINES:
             t = time.perf_counter()
@@ -89,7 +109,7 @@ def evaluate(model: torch.nn.Module, codes: np.ndarray, target_cells: int, thres
                 counts[m][s][i0:i0 + len(batch)] = confusion(pred, masks["truth_obstacle"], masks[s])
             for j in np.nonzero(keep[i0:i0 + len(batch)])[0]:
                 kept[m][i0 + int(j)] = prob[j]
-    return {"counts": counts, "times": times, "kept": kept}
+    return {"counts": counts, "times": times, "kept": kept, "pr": pr}
 
 
 def single_crop_ms(model: torch.nn.Module, codes: np.ndarray, target_cells: int, n: int = 20) -> float:
@@ -117,7 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--limit", type=int, default=None, help="at most N crops (smoke runs)")
     ap.add_argument("--bootstrap", type=int, default=1000, help="bootstrap resamples for the 95%% CIs")
     ap.add_argument("--allow-overlap", action="store_true", help="run even if plans overlap training")
-    ap.add_argument("--calibrate-split", default="val", help="split for the F1-calibrated threshold ('' = none)")
+    ap.add_argument("--calibrate-split", default="val",
+                    help="split that chooses the val-F1 and equal-precision thresholds ('' = none); never --split")
     args = ap.parse_args(argv)
 
     torch.set_num_threads(args.threads)
@@ -136,16 +157,22 @@ def main(argv: list[str] | None = None) -> int:
     keep = np.zeros(len(codes), bool)
     keep[rng.choice(len(codes), size=min(args.samples, len(codes)), replace=False)] = True
     t0 = time.monotonic()
-    thresholds = {"model": meta["threshold"], **{m: 0.5 for m in BASELINES}}
+    thresholds = {"model": meta["threshold"]}
     calibration = None
     if args.calibrate_split:
+        if args.calibrate_split == args.split:
+            raise SystemExit(f"ctramp-benchmark-2d: --calibrate-split must differ from --split {args.split}")
         cal = load_split(args.data, args.calibrate_split)["codes"][:args.limit]
-        calibration = calibrate_threshold(model, cal, meta["target_cells"], args.batch_size)
-        calibration["split"] = args.calibrate_split
-        thresholds = {"model": meta["threshold"], "model_calibrated": calibration["threshold"],
-                      **{m: 0.5 for m in BASELINES}}
+        calibration = {**calibrate(model, cal, meta["target_cells"], args.batch_size), "split": args.calibrate_split}
+        thresholds["model_calibrated"] = calibration["threshold"]
+        for m, point in calibration["equal_precision"].items():
+            if point:
+                thresholds[f"model_eq_{m}"] = point["threshold"]
+    thresholds.update({m: 0.5 for m in BASELINES})
     res = evaluate(model, codes, meta["target_cells"], thresholds, args.batch_size, keep)
-    res["times"]["model_calibrated"] = res["times"]["model"]
+    for m in thresholds:
+        if m.startswith("model"):
+            res["times"][m] = res["times"]["model"]
     wall = time.monotonic() - t0
     results = {"split": args.split, "crops": len(codes), "plans": len(np.unique(plans)),
                "threshold": meta["threshold"], "leakage_check": problem or "ok: no plan in both",
@@ -160,6 +187,16 @@ def main(argv: list[str] | None = None) -> int:
         entry["ms_per_crop"] = 1000.0 * float(sum(t for t, _ in res["times"][m]) / len(codes))
         entry["confusion"] = {s: c.sum(axis=0).tolist() for s, c in per.items()}
         results["methods"][m] = entry
+    results["pr_curve"] = {}
+    for s, counts in res["pr"].items():
+        prec, rec = precision_recall(counts)
+        fills = {m: results["methods"][m][s] for m in BASELINES}
+        results["pr_curve"][s] = {
+            "average_precision": average_precision(counts),
+            "at_fill_precision": {m: {"fill_precision": f["obstacle_precision"], "fill_recall": f["obstacle_recall"],
+                                      "model": at_precision(counts, f["obstacle_precision"])} for m, f in fills.items()},
+            "thresholds": THRESHOLDS.round(7).tolist(), "precision": _finite(prec), "recall": _finite(rec)}
+    results["equal_precision_verdict"] = equal_precision_verdict(results) if calibration else None
     results["methods"]["model"]["ms_single_crop"] = single_crop_ms(model, codes, meta["target_cells"])
     results["batch_size"] = args.batch_size
     results["wall_s"] = round(wall, 1)
@@ -169,6 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     shown = {m: np.stack([res["kept"][m][i] for i in idx]) for m in ("model",) + BASELINES}
     plot_samples(out / "sample_crops.png", np.asarray(codes[idx]), shown, meta["target_cells"],
                  {m: thresholds[m] for m in shown})
+    plot_pr(out / "pr_curve.png", results, res["pr"])
     plot_confusions(out / "confusion_matrix.png", {m: e["confusion"]["unknown"] for m, e in results["methods"].items()})
     (out / "metrics.json").write_text(json.dumps(results, indent=1) + "\n")
     write_report(out / "report.md", results, manifest, args)

@@ -2,7 +2,7 @@
 
 One file sizes everything a run does: the plan generator, exploration, the crop data set, the
 network and its training. ``paper`` is Shrestha et al.'s setup (anchors.md); ``cpu`` is sized
-for this 2-core machine (data generation ~17 min here; a 30-minute training budget per run).
+for this 2-core machine (data generation ~17 min here; a 60-minute training budget).
 """
 from __future__ import annotations
 
@@ -48,7 +48,8 @@ class TrainConfig:
     max_minutes: float = 600.0            # wall-clock budget; stops mid-epoch, that epoch counts
     bce_weight: float = 0.99              # loss = bce_weight * BCE(target region) + kl_weight * KL
     kl_weight: float = 0.01
-    obstacle_pos_weight: float = 1.0      # BCE weight of obstacle cells (1 = the paper's plain BCE)
+    obstacle_pos_weight: float = 1.0      # BCE weight of obstacle cells (1 = the paper's plain BCE; thesis: 3)
+    init_from: str = ""                   # model dir (save_model) whose weights start the run: fine-tune
     augment: str = "dihedral"             # dihedral (4 rotations x mirror, on the fly) | none
     grad_clip: float = 0.0
     threshold: float = 0.5                # obstacle if sigmoid(logit) > threshold
@@ -80,6 +81,8 @@ def config_from_dict(data: dict, where: str = "<dict>") -> RunConfig:
                          f"and hold target_cells {d.target_cells}")
     if t.optimizer not in ("adam", "adamw") or t.augment not in ("dihedral", "none"):
         raise ValueError(f"config {where}: optimizer must be adam|adamw and augment dihedral|none")
+    if t.obstacle_pos_weight <= 0:
+        raise ValueError(f"config {where}: train.obstacle_pos_weight must be > 0, got {t.obstacle_pos_weight}")
     for name in ("train_plans", "val_plans", "test_plans"):
         lo, hi = getattr(d, name)
         if hi <= lo:

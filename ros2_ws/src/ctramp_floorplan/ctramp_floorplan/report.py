@@ -15,7 +15,10 @@ PAPER = {"source": "Shrestha et al., ICRA 2019, KTH floor plans (anchors.md)", "
          "free_precision": 0.950, "free_recall": 0.963, "obstacle_precision": 0.770,
          "obstacle_recall": 0.706, "ms_per_batch": 5.0, "device": "GTX 980"}
 NAMES = {"model": "baseline VAE (ours), p > 0.5", "model_calibrated": "baseline VAE (ours), val-F1 threshold",
+         "model_eq_nearest": "baseline VAE (ours), val threshold at nearest's precision",
+         "model_eq_telea": "baseline VAE (ours), val threshold at Telea's precision",
          "nearest": "nearest fill", "telea": "OpenCV Telea fill"}
+CHECKED = ("model", "model_calibrated")  # rows checked against the paper; the model_eq_* rows face their fill
 KEYS = ("accuracy", "free_precision", "free_recall", "obstacle_precision", "obstacle_recall")
 TARGETS = (("accuracy", 0.925), ("obstacle_precision", 0.770), ("obstacle_recall", 0.706))
 _COL = {"unknown": (0.55, 0.55, 0.55), "free": (1.0, 1.0, 1.0), "obstacle": (0.0, 0.0, 0.0),
@@ -47,12 +50,68 @@ def _checks(results: dict, scoring: str, name: str = "model") -> list[str]:
         v = model[key]
         verdict = "PASS" if v >= goal else f"FAIL, short by {100 * (goal - v):.1f} points"
         out.append(f"- {key.replace('_', ' ')} >= {100 * goal:.1f}%: {_pct(v)} ({verdict})")
-    rec = {m: results["methods"][m][scoring]["obstacle_recall"] for m in results["methods"]}
-    others = {m: v for m, v in rec.items() if not m.startswith("model")}
-    beats = all(rec[name] > v for v in others.values())
-    out.append(f"- obstacle recall above nearest and Telea: {_pct(rec[name])} vs "
-               + ", ".join(f"{NAMES[m]} {_pct(v)}" for m, v in others.items()) + f" ({'PASS' if beats else 'FAIL'})")
+    s = {m: results["methods"][m][scoring] for m in results["methods"]}
+    others = [m for m in s if not m.startswith("model")]
+    beats = all(s[name]["obstacle_recall"] > s[m]["obstacle_recall"] for m in others)
+    out.append(f"- obstacle recall above nearest and Telea, at unequal precision: {_pct(s[name]['obstacle_recall'])} "
+               f"(precision {_pct(s[name]['obstacle_precision'])}) vs " + ", ".join(
+                   f"{NAMES[m]} {_pct(s[m]['obstacle_recall'])} (precision {_pct(s[m]['obstacle_precision'])})"
+                   for m in others) + f" ({'higher' if beats else 'not higher'}; not the verdict, see below)")
     return out
+
+
+def equal_precision_verdict(results: dict) -> dict[str, bool | None]:
+    """Per fill: does the network, at the val-chosen equal-precision threshold, beat it on the test
+    target masks in recall without falling below its precision? None: no such threshold on val."""
+    out = {}
+    for fill in (m for m in results["methods"] if not m.startswith("model")):
+        row = results["methods"].get(f"model_eq_{fill}")
+        f = results["methods"][fill]["target"]
+        out[fill] = None if row is None else bool(row["target"]["obstacle_recall"] > f["obstacle_recall"]
+                                                  and row["target"]["obstacle_precision"] >= f["obstacle_precision"])
+    return out
+
+
+def _equal_precision(results: dict) -> list[str]:
+    if not results.get("calibration"):
+        return []
+    verdict = equal_precision_verdict(results)
+    met = all(verdict.values())
+    lines = ["## Obstacle recall at equal precision: the target \"beats nearest and Telea\"", "",
+             "Recall alone can be bought: calling every unknown cell obstacle gives 100% recall. The fills reach their "
+             "recall at low obstacle precision, the network at p > 0.5 at high precision, so the rows above compare "
+             "different operating points. The target is therefore judged where the network is at least as precise as "
+             "each fill, on the paper's target-mask scoring: the network is read at the threshold of most recall whose "
+             f"obstacle precision on the `{results['calibration']['split']}` crops is at least that fill's precision on "
+             "the same crops. The threshold is chosen on val and applied to test unchanged; the network beats a fill if "
+             "on test its recall is higher and its precision is not lower.", "",
+             "| fill | fill precision | fill recall | VAE threshold (chosen on val) | VAE precision | VAE recall | result |",
+             "|---|---|---|---|---|---|---|"]
+    for fill, ok in verdict.items():
+        f = results["methods"][fill]["target"]
+        row = results["methods"].get(f"model_eq_{fill}")
+        if row is None:
+            lines.append(f"| {NAMES[fill]} | {_pct(f['obstacle_precision'])} | {_pct(f['obstacle_recall'])} | "
+                         "none reaches its precision on val | n/a | n/a | FAIL |")
+            continue
+        lines.append(f"| {NAMES[fill]} | {_pct(f['obstacle_precision'])} | {_pct(f['obstacle_recall'])} | "
+                     f"{results['thresholds'][f'model_eq_{fill}']:.4f} | {_pct(row['target']['obstacle_precision'])} | "
+                     f"{_pct(row['target']['obstacle_recall'])} | {'PASS' if ok else 'FAIL'} |")
+    lines += ["", f"**Beats nearest and Telea on obstacle recall at equal precision: {'PASS' if met else 'FAIL'}.**", "",
+              "A check read off the test curve itself (pr_curve.png; this picks the threshold on test, so it only "
+              "confirms the rows above): the network's most recall at precision >= each fill's test precision.", "",
+              "| scoring | fill | fill precision | fill recall | VAE recall at that precision | threshold |",
+              "|---|---|---|---|---|---|"]
+    for scoring, curve in results.get("pr_curve", {}).items():
+        for fill, a in curve["at_fill_precision"].items():
+            m = a["model"]
+            lines.append(f"| {scoring} | {NAMES[fill]} | {_pct(a['fill_precision'])} | {_pct(a['fill_recall'])} | "
+                         + (f"{_pct(m['recall'])} (precision {_pct(m['precision'])}) | {m['threshold']:.4f} |"
+                            if m else "not reached | n/a |"))
+    lines += ["", "Network average precision (area under the test PR curve): " + ", ".join(
+        f"{s} scoring {c['average_precision']:.3f}" for s, c in results.get("pr_curve", {}).items()) + ".", "",
+        "![precision-recall curves](pr_curve.png)", ""]
+    return lines
 
 
 def _calibration(results: dict) -> list[str]:
@@ -90,8 +149,9 @@ def write_report(path: Path, results: dict, manifest: dict, args: argparse.Names
             f"{_pct(mci['target'][k][0])}-{_pct(mci['target'][k][1])} (target)" for k in KEYS) + ".", "",
         "## Targets (issue 20: the paper's KTH figures)", "",
         *[line for scoring, title in (("target", "Target-mask scoring"), ("unknown", "Unknown-cell scoring"))
-          for name in results["methods"] if name.startswith("model")
+          for name in results["methods"] if name in CHECKED
           for line in (f"{title}, " + _checks(results, scoring, name)[0], "", *_checks(results, scoring, name)[1:], "")],
+        *_equal_precision(results),
         *_calibration(results),
         "## Model", "",
         f"- `{args.model}`: best-validation epoch {prov.get('best_epoch')}, {prov.get('steps')} steps, "
@@ -157,6 +217,15 @@ def plot_samples(path: Path, codes: np.ndarray, probs: dict[str, np.ndarray], ta
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_pr(path: Path, results: dict, pr: dict[str, np.ndarray]) -> None:
+    """pr_curve.png: the network's test PR curve per scoring, every row's operating point marked."""
+    from ctramp_floorplan.pr_curve import plot_pr_curves
+    points = {s: {NAMES.get(m, m): (e[s]["obstacle_precision"], e[s]["obstacle_recall"])
+                  for m, e in results["methods"].items()} for s in pr}
+    titles = {"target": "target masks (the paper's scoring)", "unknown": "unknown cells of the target masks"}
+    plot_pr_curves(path, pr, points, {s: f"{titles.get(s, s)}, {results['split']} split" for s in pr})
 
 
 def plot_confusions(path: Path, counts: dict[str, list[int]]) -> None:

@@ -3,6 +3,7 @@
     ctramp-train-2d --config cpu --data data/floorplan2d --out runs/baseline_2d
     ctramp-train-2d --config cpu --data data/floorplan2d --out runs/baseline_2d --resume
     ctramp-train-2d --config paper --data data/floorplan2d_paper --out runs/paper --device cuda
+    ctramp-train-2d --config cpu --data data/floorplan2d --out runs/ft --init-from models/baseline_2d
 
 Outputs under --out:
     checkpoint.pt     every epoch: model + optimizer state, epoch, step, config (tensors and plain
@@ -12,7 +13,9 @@ Outputs under --out:
     model/            best-validation weights (baseline_2d.safetensors + baseline_2d.json)
 
 The run stops at ``train.max_minutes`` (or --max-minutes) even mid-epoch; that partial epoch is
-validated, saved and counted.
+validated, saved and counted. ``train.init_from`` (or --init-from) starts from a saved model's
+weights (a fine-tune; the optimizer starts fresh); its provenance carries the start model's steps
+and minutes, so a fine-tune's total training time stays visible.
 """
 from __future__ import annotations
 
@@ -23,6 +26,7 @@ import math
 import random
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +38,7 @@ from ctramp_floorplan.configs import RunConfig, load_config
 from ctramp_floorplan.crops import score_masks
 from ctramp_floorplan.dataset import CropDataset, load_manifest
 from ctramp_floorplan.metrics import confusion, summarize
-from ctramp_floorplan.model import build_model, loss_targets, network_input, save_model, vae_loss
+from ctramp_floorplan.model import build_model, load_model, loss_targets, network_input, save_model, vae_loss
 from ctramp_floorplan.sysinfo import cpu_model
 
 
@@ -42,6 +46,19 @@ def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed)
     torch.manual_seed(seed)
+
+
+def initial_model(cfg: RunConfig) -> tuple[torch.nn.Module, dict]:
+    """A fresh network, or ``train.init_from``'s weights (fine-tune) and that model's provenance."""
+    model = build_model(cfg.model)
+    if not cfg.train.init_from:
+        return model, {}
+    start, meta = load_model(cfg.train.init_from)
+    if meta["model"] != asdict(cfg.model) or meta["crop_cells"] != cfg.data.crop_cells:
+        raise SystemExit(f"{cfg.train.init_from}: network {meta['model']} at {meta['crop_cells']} cells differs "
+                         f"from the config's {asdict(cfg.model)} at {cfg.data.crop_cells}")
+    model.load_state_dict(start.state_dict())
+    return model, meta.get("provenance", {})
 
 
 def step_loss(model: torch.nn.Module, codes: torch.Tensor, cfg: RunConfig,
@@ -113,7 +130,8 @@ def train(cfg: RunConfig, data_dir: Path, out_dir: Path, device: torch.device, e
         raise SystemExit(f"{data_dir}: the train split has no crops")
     if train_ds.codes.shape[-1] != cfg.data.crop_cells:
         raise SystemExit(f"{data_dir}: crops are {train_ds.codes.shape[-1]} cells, the config wants {cfg.data.crop_cells}")
-    model = build_model(cfg.model).to(device)
+    model, start_prov = initial_model(cfg)
+    model = model.to(device)
     opt_cls = torch.optim.Adam if t_cfg.optimizer == "adam" else torch.optim.AdamW
     optimizer = opt_cls(model.parameters(), lr=t_cfg.lr, weight_decay=t_cfg.weight_decay)
     gen = torch.Generator()
@@ -165,7 +183,10 @@ def train(cfg: RunConfig, data_dir: Path, out_dir: Path, device: torch.device, e
                 "best_epoch": epoch + 1, "steps": step, "train_crops": len(train_ds), "val_crops": len(val_ds),
                 "train_plans": manifest["splits"]["train"].get("plan_seeds"), "data_source": manifest.get("source"),
                 "val_loss": row.get("val_loss"), "seed": cfg.seed, "bf16": t_cfg.bf16, "device": str(device),
-                "cpu": cpu_model(), "torch": torch.__version__, "threads": torch.get_num_threads()})
+                "cpu": cpu_model(), "torch": torch.__version__, "threads": torch.get_num_threads(),
+                "obstacle_pos_weight": t_cfg.obstacle_pos_weight, "train_minutes": round((time.monotonic() - t0) / 60, 1),
+                "init_from": t_cfg.init_from or None, "init_from_steps": start_prov.get("steps"),
+                "init_from_minutes": start_prov.get("train_minutes")})
         torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch + 1, "step": step,
                     "best": best, "spent_s": time.monotonic() - t0, "config": cfg.to_dict()}, ckpt_path)
         print(f"epoch {epoch + 1}: " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
@@ -187,8 +208,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--device", default="auto", help="auto (cuda when present), cpu, cuda")
     ap.add_argument("--limit", type=int, default=None, help="at most N crops per split (smoke runs)")
+    ap.add_argument("--init-from", default=None, help="model dir to fine-tune (overrides train.init_from)")
     args = ap.parse_args(argv)
     cfg = load_config(args.config)
+    if args.init_from is not None:
+        cfg.train.init_from = args.init_from
     torch.set_num_threads(cfg.train.num_threads)
     device = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if args.device == "auto" else args.device)
     t0 = time.monotonic()

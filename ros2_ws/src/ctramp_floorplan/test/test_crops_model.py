@@ -90,3 +90,36 @@ def test_metrics_and_config_validation():
         config_from_dict({"train": {"lr": 1e-3, "colour": 1}})
     with pytest.raises(ValueError, match="overlap"):
         config_from_dict({"data": {"train_plans": [0, 10], "test_plans": [5, 20]}})
+
+
+def test_obstacle_weighted_bce_weights_obstacle_cells():
+    truth = np.full((1, 32, 32), FREE, np.uint8)
+    truth[0, 15, :] = OBSTACLE  # 8 of the 64 target cells are obstacle
+    t, scored = loss_targets(torch.from_numpy(encode(np.zeros_like(truth), truth)), 8)
+    logits = torch.full((1, 1, 32, 32), 2.0)
+    mu = logvar = torch.zeros(1, 4, 2, 2)
+    bce_obstacle, bce_free = np.log1p(np.exp(-2.0)), np.log1p(np.exp(2.0))
+    for w in (1.0, 3.0):
+        loss, _ = vae_loss(logits, mu, logvar, t, scored, TrainConfig(bce_weight=1.0, kl_weight=0.0, obstacle_pos_weight=w))
+        assert loss.item() == pytest.approx((w * 8 * bce_obstacle + 56 * bce_free) / (w * 8 + 56), rel=1e-5)
+    cpu = load_config("cpu")
+    assert cpu.train.obstacle_pos_weight == 3.0 and cpu.train.max_minutes <= 60.0
+    assert load_config("paper").train.obstacle_pos_weight == 1.0  # the paper's plain BCE
+    with pytest.raises(ValueError, match="obstacle_pos_weight"):
+        config_from_dict({"train": {"obstacle_pos_weight": 0.0}})
+
+
+def test_init_from_starts_from_saved_weights(tmp_path):
+    from ctramp_floorplan.train import initial_model
+    cfg = tiny_config()
+    saved = build_model(cfg.model)
+    save_model(saved, cfg, tmp_path / "m", {"steps": 7, "train_minutes": 1.5})
+    assert initial_model(cfg)[1] == {}
+    cfg.train.init_from = str(tmp_path / "m")
+    model, prov = initial_model(cfg)
+    assert prov["steps"] == 7 and model.training
+    for a, b in zip(model.state_dict().values(), saved.state_dict().values()):
+        torch.testing.assert_close(a, b)
+    cfg.model.widths = [4, 8, 16]
+    with pytest.raises(SystemExit, match="differs from the config"):
+        initial_model(cfg)

@@ -47,8 +47,16 @@ def test_benchmark_writes_report_and_plots(run):
     for text in ("92.5%", "77.0%", "70.6%", "nearest fill", "OpenCV Telea fill", "Leakage check: ok"):
         assert text in report
     metrics = json.loads((out / "metrics.json").read_text())
-    assert set(metrics["methods"]) == {"model", "model_calibrated", "nearest", "telea"}
-    assert 0.05 <= metrics["calibration"]["threshold"] <= 0.95 and metrics["thresholds"]["model"] == 0.5
+    base = {"model", "model_calibrated", "nearest", "telea"}
+    assert base <= set(metrics["methods"]) <= base | {"model_eq_nearest", "model_eq_telea"}
+    assert 0.0 < metrics["calibration"]["threshold"] < 1.0 and metrics["thresholds"]["model"] == 0.5
+    assert set(metrics["calibration"]["equal_precision"]) == {"nearest", "telea"}
+    assert set(metrics["equal_precision_verdict"]) == {"nearest", "telea"} and "at equal precision" in report
+    for scoring in ("target", "unknown"):
+        curve = metrics["pr_curve"][scoring]
+        assert len(curve["precision"]) == len(curve["recall"]) == len(curve["thresholds"])
+        assert set(curve["at_fill_precision"]) == {"nearest", "telea"}
+    assert (out / "pr_curve.png").stat().st_size > 0
     for m in metrics["methods"].values():  # observed cells are kept, so they can only add right cells
         assert 0.0 <= m["unknown"]["accuracy"] <= m["target"]["accuracy"] <= 1.0
     assert (out / "sample_crops.png").stat().st_size > 0 and (out / "confusion_matrix.png").stat().st_size > 0
@@ -56,6 +64,9 @@ def test_benchmark_writes_report_and_plots(run):
 
 def test_benchmark_refuses_training_plans(run):
     d, _ = run
+    with pytest.raises(SystemExit, match="--calibrate-split must differ"):
+        benchmark.main(["--data", str(d / "data"), "--model", str(d / "run" / "model"), "--out", str(d / "b2"),
+                        "--calibrate-split", "test"])
     with pytest.raises(SystemExit, match="in both the train split and the training data"):
         benchmark.main(["--data", str(d / "data"), "--model", str(d / "run" / "model"), "--out", str(d / "b2"),
                         "--split", "train"])
