@@ -47,7 +47,8 @@ def main() -> int:
     node_proc = subprocess.Popen(
         [sys.executable, "-m", "ctramp_inference.inference_node", "--ros-args", "-r", "__ns:=/robot1",
          "-p", "robot_id:=robot1", "-p", f"model_dir:={args.model_dir}", "-p", f"method:={args.method}",
-         "-p", "min_period_s:=0.0"], start_new_session=True)
+         "-p", "min_period_s:=0.0", "-p", "peer_refresh_period_s:=0.0"],   # a full prediction per update
+        start_new_session=True)
     rclpy.init()
     node = rclpy.create_node("bench_inference_latency")
     received: list[float] = []

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Crash recovery in a running 2-robot stack: kill -9 mapping, inference and relay in turn.
+"""Crash recovery in a running 2-robot stack: kill -9 mapping, inference, navigator and relay in turn.
 
     .venv/bin/python benchmarks/crash_recovery.py [--warmup-s 60] [--stack-arg=--model-dir=models]
 
@@ -8,7 +8,10 @@ contact). After --warmup-s: (1) kill -9 mapping.robot1: known cells of /robot1/e
 before, and the first count >= 95 % of it after the restart, with the time from the kill;
 (2) kill -9 inference.robot2: predicted cells of /robot2/predicted_heightmap before and after,
 and the relay's robot1->robot2 figures (resyncs, points resent, distinct points held vs the
-source's length); (3) kill -9 relay: the same figures after its restart. Prints every figure;
+source's length); (3) kill -9 navigator.robot1: its goal_status (route goal index, goals reached) before
+and the first one after the restart, and the time to it and to the first cmd_vel that moves;
+(4) kill -9 relay: the same figures after its restart, and whether the sequences robot2 receives
+keep increasing across it. Prints every figure;
 the figures are this run's on this machine (quote them with the CPU line it prints).
 """
 from __future__ import annotations
@@ -48,8 +51,13 @@ def main(argv: list[str] | None = None) -> int:
 
     import rclpy
     from ctramp_common.qos import MAP_QOS
-    from ctramp_msgs.msg import HeightMap
+    import json
+
+    from ctramp_common.qos import PEER_QOS, STATUS_QOS
+    from ctramp_msgs.msg import HeightMap, PeerTrajectoryUpdate
     from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import Twist
+    from std_msgs.msg import String
 
     rclpy.init()
     node = rclpy.create_node("crash_probe")
@@ -63,6 +71,13 @@ def main(argv: list[str] | None = None) -> int:
                 got["diag"] = (time.monotonic(), {kv.key: kv.value for kv in s.values})
 
     node.create_subscription(DiagnosticArray, "/relay/diagnostics", on_diag, 10)
+    node.create_subscription(String, "/robot1/goal_status",
+                             lambda m: got.__setitem__("nav1", (time.monotonic(), json.loads(m.data))), STATUS_QOS)
+    node.create_subscription(Twist, "/robot1/cmd_vel", lambda m: got.__setitem__("moving1", time.monotonic())
+                             if abs(m.linear.x) > 0.05 else None, 10)
+    sequences: list[tuple[float, int]] = []
+    node.create_subscription(PeerTrajectoryUpdate, "/robot2/peer_trajectories",
+                             lambda m: sequences.append((time.monotonic(), int(m.sequence))), PEER_QOS)
 
     def spin(seconds: float, until=lambda: False) -> bool:
         end = time.monotonic() + seconds
@@ -109,11 +124,31 @@ def main(argv: list[str] | None = None) -> int:
               "inference.robot2: no prediction within 90 s of the restart", flush=True)
         spin(5.0)
         print(f"  relay robot1->robot2 after the inference restart: {diag()}", flush=True)
+        nav_before = got["nav1"][1] if "nav1" in got else {}
+        t_kill = kill("navigator.robot1")
+        got.pop("nav1", None)
+        got.pop("moving1", None)
+        spin(60.0, lambda: "nav1" in got and got["nav1"][1].get("state") not in ("waiting", None)
+             and got["nav1"][0] > t_kill)
+        spin(20.0, lambda: got.get("moving1", 0) > t_kill)
+        nav_after = got["nav1"][1] if "nav1" in got else {}
+        print(f"navigator.robot1: before kill -9 goal {nav_before.get('goal_index')} of "
+              f"{nav_before.get('num_waypoints')}, {nav_before.get('reached')} reached, state {nav_before.get('state')}; "
+              f"after the restart goal {nav_after.get('goal_index')}, {nav_after.get('reached')} reached, state "
+              f"{nav_after.get('state')} at {got['nav1'][0] - t_kill:.1f} s" if "nav1" in got else
+              "navigator.robot1: no goal_status within 60 s of the restart", flush=True)
+        print(f"  first moving cmd_vel {got['moving1'] - t_kill:.1f} s after the kill" if "moving1" in got
+              else "  no moving cmd_vel within 20 s", flush=True)
+        seq_before = max((q for _, q in sequences), default=None)
         t_kill = kill("relay")
         got.pop("diag", None)
         spin(60.0, lambda: "diag" in got and got["diag"][1].get("points_delivered_distinct") ==
              got["diag"][1].get("source_points") and got["diag"][1].get("source_points") not in (None, "0"))
         print(f"relay: after kill -9 and restart ({time.monotonic() - t_kill:.1f} s): {diag()}", flush=True)
+        after = [q for t, q in sequences if t > t_kill]
+        print(f"  sequences to robot2: highest before the kill {seq_before}, lowest after {min(after, default=None)}: "
+              + ("increasing" if after and seq_before is not None and min(after) > seq_before else "NOT increasing"),
+              flush=True)
         print("crash_recovery: exits/restarts:\n  " + "\n  ".join(l for l in lines if "exited with code" in l
                                                                   or "restarting" in l), flush=True)
         print(f"crash_recovery: tracebacks {sum('Traceback' in l for l in lines)}", flush=True)

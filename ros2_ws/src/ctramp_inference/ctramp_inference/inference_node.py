@@ -3,7 +3,8 @@
 Subscribes its robot's `elevation_map` (ctramp_msgs/HeightMap) and `peer_trajectories`
 (ctramp_msgs/PeerTrajectoryUpdate, from the relay); predicts when a peer trajectory arrives or
 grows, or the map changes (rate-limited by `min_period_s`, latest data wins, never a queue of
-stale work); publishes `predicted_map` (nav_msgs/OccupancyGrid heightmap, 0..100 = 0..1 m),
+stale work; a peer's prediction is made again at most every `peer_refresh_period_s` while only
+its inputs moved on, ctramp_inference.prediction_cache); publishes `predicted_map` (nav_msgs/OccupancyGrid heightmap, 0..100 = 0..1 m),
 `predicted_heightmap` (ctramp_msgs/HeightMap with confidence) and `working_obstacles`
 (nav_msgs/OccupancyGrid 100/0/-1: observed cells as observed, predicted cells filled — the
 navigator's working map). With several peers it predicts with each trajectory and fuses per
@@ -27,6 +28,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from ctramp_inference.fusion import fuse_predictions, working_obstacles
+from ctramp_inference.prediction_cache import PeerPredictionCache
 from ctramp_inference.windowing import GridGeometry, grid_problem, predict_windowed
 from ctramp_relay.trajectory_receiver import PeerTrajectoryReceiver
 from ctramp_mapping.layers import ObstacleConfig, height_occupancy, obstacle_grid
@@ -51,6 +53,11 @@ class InferenceNode(Node):
                         "the thesis), vae (baseline) or vae_traj_raster"))
         d("min_period_s", 0.25, ParameterDescriptor(
             description="[s] at most one prediction per period; newer inputs replace pending ones"))
+        d("peer_refresh_period_s", 2.0, ParameterDescriptor(
+            description="[s, node clock] a peer's prediction is made again at most this often while only "
+                        "its trajectory's growth or the map changed; a new peer, a shrunk trajectory or "
+                        "another map geometry is predicted at once; 0 = on every change "
+                        "(ctramp_inference.prediction_cache)"))
         d("min_peer_points", 5, ParameterDescriptor(
             description="peer trajectories with fewer points are not used"))
         d("working_min_confidence", 0.5, ParameterDescriptor(
@@ -65,6 +72,10 @@ class InferenceNode(Node):
         self.robot_id = p("robot_id").value
         self.min_period_s = float(p("min_period_s").value)
         self.min_peer_points = int(p("min_peer_points").value)
+        refresh = float(p("peer_refresh_period_s").value)
+        if not 0 <= refresh < float("inf"):
+            raise ValueError(f"parameter peer_refresh_period_s must be finite and >= 0, got {refresh}")
+        self.cache = PeerPredictionCache(refresh)
         self.working_min_conf = float(p("working_min_confidence").value)
         self.obstacle_cfg = ObstacleConfig(obstacle_height_m=float(p("obstacle_height_m").value))
         rt = float(p("region_threshold").value)
@@ -86,8 +97,9 @@ class InferenceNode(Node):
         self.done_key = None          # (map_version, peer versions) of the last prediction
         self.pending_since: float | None = None
         self.last_run = -1e9
-        self.cache: dict[str, tuple[tuple, object]] = {}
-        self.predictions_made = 0
+        self.refresh_due_s: float | None = None   # a held-back peer's prediction is due then
+        self.predictions_made = 0     # published predictions
+        self.peer_predictions = 0     # model runs (one per peer and window set)
         self.peer_grown_at: dict[str, float] = {}
         self.geom: GridGeometry | None = None
         self.peer_frames: dict[str, str] = {}
@@ -174,31 +186,34 @@ class InferenceNode(Node):
                 and self.peer_frames.get(peer, "") in ("", self.map.frame_id)]
 
     def maybe_predict(self) -> None:
-        if self.pending_since is None or self.map is None:
+        now_s = self.get_clock().now().nanoseconds * 1e-9
+        due = self.refresh_due_s is not None and now_s >= self.refresh_due_s
+        if (self.pending_since is None and not due) or self.map is None:
             return
         if time.monotonic() - self.last_run < self.min_period_s:
             return
         peers = self.usable_peers()
-        key = (self.map_version, tuple((p, self.receiver.version(p)) for p in peers))
+        inputs = {p: (self.map_version, self.receiver.version(p)) for p in peers}
+        key = (self.map_version, tuple((p, inputs[p][1]) for p in peers))
         self.pending_since = None
-        if not peers or key == self.done_key:
+        if not peers or (key == self.done_key and not due):
             return
         self.last_run = time.monotonic()
-        observed = self.map.elevation
+        observed, geometry = self.map.elevation, self.geom
         preds = []
         # most recently grown peer first: it wins ties in the fusion rule
         for peer in sorted(peers, key=lambda q: -self.peer_grown_at.get(q, 0.0)):
-            pkey = (self.map_version, self.receiver.version(peer))
-            cached = self.cache.get(peer)
-            if cached is None or cached[0] != pkey:
-                xy = self.peer_points(peer)[:, :2]
-                cached = (pkey, predict_windowed(self.predictor, observed, self.geom, xy,
-                                                 region_threshold=self.region_threshold))
-                self.cache[peer] = cached
-            preds.append(cached[1])
+            xy = self.peer_points(peer)[:, :2]
+            pred = self.cache.lookup(peer, inputs[peer], geometry, len(xy), now_s)
+            if pred is None:
+                pred = predict_windowed(self.predictor, observed, geometry, xy, region_threshold=self.region_threshold)
+                self.cache.store(peer, inputs[peer], geometry, len(xy), now_s, pred)
+                self.peer_predictions += 1
+            preds.append(pred)
         fused = fuse_predictions(observed, preds)
         self.publish(fused)
         self.done_key = key
+        self.refresh_due_s = self.cache.next_refresh_s(inputs)
         self.predictions_made += 1
 
     def publish(self, fused) -> None:
