@@ -41,13 +41,14 @@ import numpy as np
 import pybullet as pb
 
 from ctramp_sim.heightfield_raycast import HeightfieldRayCaster
+from ctramp_sim.horizon_raycast import HorizonRayCaster
 from ctramp_sim.jackal import WHEEL_JOINTS, JackalSpec, chassis_box, clamp_cmd, skid_steer_wheel_speeds, urdf_path
 from ctramp_sim.lidar import MAX_RAYS_PER_BATCH, LidarConfig, LidarModel, LidarScan
 from ctramp_sim.odometry import OdomSample, Pose3D, Twist3D
 from ctramp_sim.terrain import Terrain
 
 MAX_ROBOTS = 6
-RAY_CASTERS = ("pybullet", "heightfield")  # LiDAR back ends, see scan()
+RAY_CASTERS = ("pybullet", "heightfield", "horizon")  # LiDAR back ends, see scan()
 
 
 @dataclass(frozen=True)
@@ -115,8 +116,9 @@ class SimWorld:
             self._robots.append(self._add_robot(float(x), float(y), float(yaw)))
         self._cmd = np.zeros((len(self._robots), 2))         # (v, w) commanded
         self._yaw_integral = np.zeros(len(self._robots))     # [rad] integrated yaw-rate error
-        self._heightfield = (HeightfieldRayCaster(terrain.heights, terrain.resolution_m)
-                             if ray_caster == "heightfield" else None)
+        self._heightfield = (HeightfieldRayCaster(terrain.heights, terrain.resolution_m) if ray_caster == "heightfield"
+                             else HorizonRayCaster(terrain.heights, terrain.resolution_m, lidar_cfg.channels)
+                             if ray_caster == "horizon" else None)
         self._boxes: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []  # (ray body, centre, rot, half)
         chassis_z, chassis_size = chassis_box(spec)
         self._chassis_centre, self._chassis_half = np.array([0.0, 0.0, chassis_z]), np.asarray(chassis_size) / 2
@@ -292,8 +294,9 @@ class SimWorld:
         """Scan of robot k at the current sim time; hits on its own body are dropped.
 
         ray_caster "pybullet": rayTestBatch in the ray client (exact mesh, wheels included);
-        "heightfield": HeightfieldRayCaster on the terrain, the added boxes and the other
-        robots' chassis boxes (no wheels); hit body ids are those of the ray client either way.
+        "heightfield" (HeightfieldRayCaster) or "horizon" (HorizonRayCaster, one ground track per
+        azimuth): numpy, on the terrain, the added boxes and the other robots' chassis boxes (no
+        wheels); hit body ids are those of the ray client either way.
         """
         position, rot = self.sensor_pose(k)
         lidar = self._lidars[k]
@@ -306,7 +309,6 @@ class SimWorld:
 
     def _scan_heightfield(self, k: int, position: np.ndarray, rot: np.ndarray) -> LidarScan:
         lidar = self._lidars[k]
-        starts, ends = lidar.world_rays(position, rot)
         ids = [self.ray_mesh_body] + [b[0] for b in self._boxes]
         boxes = [b[1:] for b in self._boxes]
         for r in range(self.num_robots):
@@ -314,7 +316,12 @@ class SimWorld:
                 base, _, r_rot = self._base_state(r)
                 boxes.append((base + r_rot @ self._chassis_centre, r_rot, self._chassis_half))
                 ids.append(self._proxies[r])
-        kind, fractions = self._heightfield.cast(starts, ends, boxes)
+        if isinstance(self._heightfield, HorizonRayCaster):
+            cfg = self.lidar_cfg
+            kind, fractions = self._heightfield.cast(position, lidar.directions @ rot.T, cfg.min_range_m,
+                                                     cfg.max_range_m, boxes)
+        else:
+            kind, fractions = self._heightfield.cast(*lidar.world_rays(position, rot), boxes)
         bodies = np.where(kind >= 0, np.asarray(ids)[np.maximum(kind, 0)], -1)
         return lidar.scan_from_hits(bodies, fractions, (), position, rot, self.sim_time_s)
 
