@@ -2,11 +2,12 @@
 
     .venv/bin/python benchmarks/bench_sim.py                      # 1, 2, 6 robots, 240 Hz
     .venv/bin/python benchmarks/bench_sim.py --robots 2 --physics-hz 120 --substeps 2 --threads 2
-    .venv/bin/python benchmarks/bench_sim.py --robots 6 --ray-caster pybullet heightfield
+    .venv/bin/python benchmarks/bench_sim.py --robots 2 6 --ray-caster pybullet heightfield horizon
 
 Each configuration drives every robot in a slow circle for --sim-s seconds of sim time
 with a 5,760-ray LiDAR at 10 Hz per robot (scans batched with scan_all), --repeats
-times; prints the medians.
+times; prints the medians. The ray casters alternate within each repeat (same seed), so a
+load that changes during the run weighs on all of them alike.
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ import numpy as np
 from ctramp_sim.lidar import LidarConfig
 from ctramp_sim.terrain import TerrainConfig, generate_terrain
 from ctramp_navigation.traversability import largest_traversable_region, sample_points
-from ctramp_sim.world import PhysicsConfig, SimWorld
+from ctramp_sim.world import RAY_CASTERS, PhysicsConfig, SimWorld
 
 
 def run_once(n_robots: int, sim_s: float, physics: PhysicsConfig, lidar: LidarConfig, seed: int,
@@ -64,7 +65,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--substeps", type=int, default=1)
     ap.add_argument("--threads", type=int, default=2, help="rayTestBatch threads")
     ap.add_argument("--horizontal-steps", type=int, default=360)
-    ap.add_argument("--ray-caster", nargs="+", default=["pybullet"], choices=["pybullet", "heightfield"])
+    ap.add_argument("--ray-caster", nargs="+", default=["pybullet"], choices=list(RAY_CASTERS))
     args = ap.parse_args(argv)
     physics = PhysicsConfig(physics_hz=args.physics_hz, substeps=args.substeps)
     lidar = LidarConfig(horizontal_steps=args.horizontal_steps, num_threads=args.threads)
@@ -72,13 +73,17 @@ def main(argv: list[str] | None = None) -> None:
           f"threads {args.threads}, {args.sim_s} sim s, median of {args.repeats}")
     print(f"CPU: {cpu_model()}; load average {os.getloadavg()[0]:.1f} (CPU ms are process CPU time, "
           "all threads: less skewed by a busy machine than wall ms)")
-    for caster in args.ray_caster:
-        for n in args.robots:
-            runs = [run_once(n, args.sim_s, physics, lidar, seed, caster) for seed in range(args.repeats)]
-            med = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
+    for n in args.robots:
+        runs: dict[str, list[dict]] = {caster: [] for caster in args.ray_caster}
+        for seed in range(args.repeats):
+            for caster in args.ray_caster:
+                runs[caster].append(run_once(n, args.sim_s, physics, lidar, seed, caster))
+        for caster, rs in runs.items():
+            med = {key: statistics.median(r[key] for r in rs) for key in rs[0]}
             print(f"{caster:11s} robots {n}: steps/s {med['steps_per_s']:.0f}  ms/scan {med['ms_per_scan']:.1f}  "
                   f"CPU ms/scan {med['cpu_ms_per_scan']:.1f}  CPU-s per sim-s {med['cpu_s_per_sim_s']:.2f}  "
                   f"RTF {med['rtf']:.2f}")
+        print(f"  load average {os.getloadavg()[0]:.1f}")
 
 
 def cpu_model() -> str:

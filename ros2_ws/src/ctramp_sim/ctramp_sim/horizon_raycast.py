@@ -36,6 +36,7 @@ from ctramp_sim.heightfield_raycast import NO_HIT, TERRAIN, HeightfieldRayCaster
 _SLOPE_LIMIT = 4.0           # slopes are clipped to +-this: beams are far shallower
 _KEY_SCALE = 2.0 ** 15       # slope quantum of the integer keys: 3e-5, 0.4 mm of height at 12 m
 _KEY_GAP = 2 ** 18           # > 2 * _SLOPE_LIMIT * _KEY_SCALE: the key range of one track
+_OWN_TRACKS_AT_ONCE = 128    # up to this many rays on their own track: one pass to max range
 _KEY_LOW, _KEY_TOP = np.float32(_SLOPE_LIMIT * _KEY_SCALE), np.float32(2 * _SLOPE_LIMIT * _KEY_SCALE - 1)
 
 
@@ -168,16 +169,20 @@ class HorizonRayCaster:
             bad = bad[unresolved]
         self.own_track_rays = int(bad.size)
         if bad.size:
-            # Still not found: each such ray on its own track, exact: first near the candidate,
-            # then (if it misses there) on.
+            # Still not found: each such ray on its own track, exact, from just before the candidate
+            # (few rays: to the end at once; many: near the candidate first, then on where it misses).
             near = first[bad]
             w = 2.0 * self.res
             ux, uy, sl = d[bad, 0] / horiz[bad], d[bad, 1] / horiz[bad], slope[bad, None]
-            own = self._first_crossings(o, ux, uy, sl, np.maximum(near - w, r_min), near + w).ravel()
-            further = np.isinf(own)
-            if further.any():
-                own[further] = self._first_crossings(o, ux[further], uy[further], sl[further], near[further] + w,
-                                                     r_max).ravel()
+            start = np.maximum(near - w, r_min)
+            if bad.size <= _OWN_TRACKS_AT_ONCE:
+                own = self._first_crossings(o, ux, uy, sl, start, r_max).ravel()
+            else:
+                own = self._first_crossings(o, ux, uy, sl, start, near + w).ravel()
+                further = np.isinf(own)
+                if further.any():
+                    own[further] = self._first_crossings(o, ux[further], uy[further], sl[further],
+                                                         near[further] + w, r_max).ravel()
             out[bad], still = self._ranges(o, d[bad], horiz[bad], own, min_range_m, max_range_m)
             # Not solved on the triangle before an exact candidate: a segment shorter than the 1 mm
             # probe offset, or rounding at its end; the candidate itself is then within ~1 mm.
@@ -244,8 +249,10 @@ class HorizonRayCaster:
         fraction = (ranges - min_range_m) / span
         kind = np.where(np.isnan(fraction), NO_HIT, TERRAIN)
         fraction = np.where(np.isnan(fraction), np.inf, np.maximum(fraction, 0.0))
+        azimuth = np.arctan2(d[:, 1], d[:, 0]) if len(boxes) else None
         for b, (centre, rotation, half) in enumerate(boxes):
-            rays = self._rays_near(o, d, np.asarray(centre, np.float64), float(np.linalg.norm(half)), max_range_m)
+            rays = self._rays_near(o, azimuth, np.asarray(centre, np.float64), float(np.linalg.norm(half)),
+                                   max_range_m)
             if rays.size == 0:
                 continue
             starts = o + d[rays] * min_range_m
@@ -255,15 +262,16 @@ class HorizonRayCaster:
         fraction[kind == NO_HIT] = 1.0
         return kind, fraction
 
-    def _rays_near(self, o: np.ndarray, d: np.ndarray, centre: np.ndarray, radius: float,
+    @staticmethod
+    def _rays_near(o: np.ndarray, azimuth: np.ndarray, centre: np.ndarray, radius: float,
                    max_range_m: float) -> np.ndarray:
-        """Indices of the rays whose track comes within the box's bounding circle (conservative)."""
+        """Indices of the rays whose horizontal direction meets the circle under the box's bounding
+        sphere: the others cannot hit the box."""
         rel = centre[:2] - o[:2]
         dist = float(np.hypot(*rel))
         if dist - radius > max_range_m:
             return np.zeros(0, np.int64)
         if dist <= radius + 1e-6:
-            return np.arange(len(d))
-        az = np.arctan2(d[:, 1], d[:, 0])
-        off = np.abs((az - np.arctan2(rel[1], rel[0]) + np.pi) % (2 * np.pi) - np.pi)
+            return np.arange(len(azimuth))
+        off = np.abs((azimuth - np.arctan2(rel[1], rel[0]) + np.pi) % (2 * np.pi) - np.pi)
         return np.flatnonzero(off <= np.arcsin(radius / dist) + 1e-3)
