@@ -30,7 +30,7 @@ from ctramp_mapping.layers import obstacle_mask  # noqa: E402
 SIZE_M, CELLS = 15.0, 128
 
 
-def drive_and_map(seed: int, max_time_s: float = 60.0) -> tuple[ElevationMap, object]:
+def drive_and_map(seed: int, max_time_s: float = 60.0, ray_caster: str = "pybullet") -> tuple[ElevationMap, object]:
     terrain = generate_terrain(TerrainConfig(size_m=SIZE_M, cells=CELLS), seed=seed)
     res = terrain.resolution_m
     rng = np.random.default_rng(seed)
@@ -43,7 +43,8 @@ def drive_and_map(seed: int, max_time_s: float = 60.0) -> tuple[ElevationMap, ob
     emap = ElevationMap(ElevationMapConfig(size_m=SIZE_M, cells=CELLS))
     follower = PurePursuit()
     follower.set_path(path)
-    with sim.SimWorld(terrain, [(path[0][0], path[0][1], heading)], LidarConfig(seed=seed)) as world:
+    with sim.SimWorld(terrain, [(path[0][0], path[0][1], heading)], LidarConfig(seed=seed),
+                      ray_caster=ray_caster) as world:
         while world.sim_time_s < max_time_s:
             pose = world.robot_pose(0)
             if np.hypot(*(pose.position[:2] - path[-1])) < 0.3:
@@ -57,8 +58,9 @@ def drive_and_map(seed: int, max_time_s: float = 60.0) -> tuple[ElevationMap, ob
 
 
 @pytest.mark.slow
-def test_route_map_matches_ground_truth() -> None:
-    emap, terrain = drive_and_map(seed=3)
+@pytest.mark.parametrize("ray_caster", ["pybullet", "horizon"])   # SimWorld's default, the sim node's
+def test_route_map_matches_ground_truth(ray_caster: str) -> None:
+    emap, terrain = drive_and_map(seed=3, ray_caster=ray_caster)
     obstacles = terrain.obstacle_mask
     ring = cv2.dilate(obstacles.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & ~obstacles
     evaluated = emap.known & (emap.point_count >= 2) & ~ring

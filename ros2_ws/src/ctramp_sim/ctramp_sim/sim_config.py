@@ -29,9 +29,11 @@ PARAMETERS: dict[str, tuple[object, str]] = {
     "lidar_rate_hz": (10.0, "LiDAR scan rate [Hz]"),
     "lidar_range_m": (12.0, "LiDAR maximum range [m]"),
     "lidar_noise_sigma_m": (0.01, "LiDAR Gaussian range noise [m]"),
-    "lidar_threads": (2, "rayTestBatch threads (0 = Bullet decides)"),
-    "lidar_ray_caster": ("pybullet", "LiDAR ray caster: pybullet (rayTestBatch on the mesh) or heightfield "
-                                     "(numpy, terrain + boxes + other robots' chassis; docs/performance.md)"),
+    "lidar_threads": (2, "rayTestBatch threads, pybullet ray caster only (0 = Bullet decides)"),
+    "lidar_ray_caster": ("horizon", "LiDAR ray caster: horizon (numpy, one ground track per azimuth; ~3x less "
+                                    "CPU than pybullet), heightfield (numpy, per ray) or pybullet (rayTestBatch on "
+                                    "the mesh; the only one that sees other robots' wheels, the others see their "
+                                    "chassis box); docs/performance.md"),
     "physics_hz": (240.0, "physics step rate [Hz]"),
     "physics_substeps": (1, "Bullet sub-steps per physics step"),
     "real_time_factor": (1.0, "target sim/wall speed; 0 = as fast as possible"),

@@ -19,9 +19,10 @@ def test_ray_pattern():
         LidarConfig(min_range_m=5.0, max_range_m=2.0)
 
 
-def test_range_to_known_box():
+@pytest.mark.parametrize("ray_caster", ["pybullet", "horizon"])
+def test_range_to_known_box(ray_caster):
     cfg = LidarConfig(range_noise_sigma_m=0.0)
-    with SimWorld(Terrain.flat(), [(10.0, 15.0, 0.0)], cfg) as world:
+    with SimWorld(Terrain.flat(), [(10.0, 15.0, 0.0)], cfg, ray_caster=ray_caster) as world:
         world.add_box((14.0, 15.0, 1.0), (0.5, 2.0, 1.0))  # face at x = 13.5 m, 2 m tall
         world.step_for(0.5)
         scan = world.scan(0)
@@ -40,9 +41,10 @@ def test_range_to_known_box():
         assert ranges.min() >= cfg.min_range_m - 1e-4 and ranges.max() <= cfg.max_range_m + 1e-4
 
 
-def test_noise_and_no_self_hits_but_sees_other_robot():
+@pytest.mark.parametrize("ray_caster", ["pybullet", "horizon"])
+def test_noise_and_no_self_hits_but_sees_other_robot(ray_caster):
     cfg = LidarConfig(range_noise_sigma_m=0.02)
-    with SimWorld(Terrain.flat(), [(10.0, 15.0, 0.0), (11.5, 15.0, 0.0)], cfg) as world:
+    with SimWorld(Terrain.flat(), [(10.0, 15.0, 0.0), (11.5, 15.0, 0.0)], cfg, ray_caster=ray_caster) as world:
         world.step_for(0.5)
         s0, s1 = world.scan_all()
         other = world.robot_pose(1).position
