@@ -137,6 +137,8 @@ def main(argv: list[str] | None = None) -> int:
               f"after the restart goal {nav_after.get('goal_index')}, {nav_after.get('reached')} reached, state "
               f"{nav_after.get('state')} at {got['nav1'][0] - t_kill:.1f} s" if "nav1" in got else
               "navigator.robot1: no goal_status within 60 s of the restart", flush=True)
+        restored = [l.split("]: ", 1)[-1] for l in lines if "navigator.robot1" in l and "navigator.json" in l]
+        print(f"  its log: {restored[-1] if restored else 'no checkpoint restored'}", flush=True)
         print(f"  first moving cmd_vel {got['moving1'] - t_kill:.1f} s after the kill" if "moving1" in got
               else "  no moving cmd_vel within 20 s", flush=True)
         seq_before = max((q for _, q in sequences), default=None)
@@ -145,6 +147,7 @@ def main(argv: list[str] | None = None) -> int:
         spin(60.0, lambda: "diag" in got and got["diag"][1].get("points_delivered_distinct") ==
              got["diag"][1].get("source_points") and got["diag"][1].get("source_points") not in (None, "0"))
         print(f"relay: after kill -9 and restart ({time.monotonic() - t_kill:.1f} s): {diag()}", flush=True)
+        spin(15.0, lambda: any(t > t_kill for t, _ in sequences))   # the restarted relay's first delivery
         after = [q for t, q in sequences if t > t_kill]
         print(f"  sequences to robot2: highest before the kill {seq_before}, lowest after {min(after, default=None)}: "
               + ("increasing" if after and seq_before is not None and min(after) > seq_before else "NOT increasing"),

@@ -75,7 +75,7 @@ def main() -> int:
     ap.add_argument("--rate", type=int, default=50, help="py-spy samples per second")
     ap.add_argument("--top", type=int, default=8)
     ap.add_argument("--out", type=Path, default=Path("/tmp/ctramp_profile"))
-    ap.add_argument("--py-spy", default=shutil.which("py-spy") or "py-spy")
+    ap.add_argument("--py-spy", default=shutil.which("py-spy") or str(Path(sys.executable).with_name("py-spy")))
     ap.add_argument("extra", nargs="*", help="more run_stack.py arguments (after --)")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
