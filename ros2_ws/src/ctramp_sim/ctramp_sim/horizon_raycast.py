@@ -11,18 +11,20 @@ Exact on the surface of HeightfieldRayCaster (SimWorld's ray mesh): along a trac
 linear between its crossings of the vertex grid lines (x, y) and of the quad diagonals, and on
 such a segment s(r) is monotone, so its maximum lies on a crossing. The crossings of each of
 the three line families are evenly spaced along the track; each family is scanned on its own
-and the first crossing with s >= tan(elevation) over the three is the end of the segment that
-holds the hit. The range is then solved on each ray's own line in a bracket around it
-(sampled, then false position on the exact triangles).
+and the first crossing with s >= tan(elevation) over the three ends the segment that holds the
+hit. The range is then solved exactly on the plane of the triangle just before that crossing,
+on the ray's own line, and kept where it lies inside that triangle. Slopes are compared as
+integers quantised to 3e-5 (0.4 mm of height at 12 m): a beam grazing the ground closer than
+that may take the neighbouring crossing.
 
 A tilted sensor (the robot pitches and rolls on the terrain) fans the beams of one azimuth
-out sideways by about tilt * tan(elevation) rad, so the track (the horizontal direction of
-the azimuth's 0-degree beam) is only close to each beam's own ground path: about
-tilt * (sensor height above the hit) sideways, ~4 cm at 5 deg. The range is still solved on the
-ray's own line; a bracket without a crossing there (the track saw ground the ray misses) falls
-back to HeightfieldRayCaster's per-ray march. What remains is a ray that grazes an edge within
-that sideways offset: tests/test_horizon_raycast.py measures agreement with pybullet's rays on
-level and tilted sensors.
+out sideways by about tilt * tan(elevation) rad, so the track (the mean horizontal direction of
+the azimuth's beams) is only close to each beam's own ground path: about tilt * (sensor height
+above the hit) sideways, ~4 cm at 5 deg. A ray whose crossing is not on the candidate's
+triangle is solved on the triangles a little before and after it; the few left (the track saw
+ground the ray passes beside) are cast again on their own track, which is exact for them.
+What remains is a ray whose first crossing lies before its track's and is not found by those:
+tests/test_horizon_raycast.py measures agreement with pybullet's rays on level and tilted sensors.
 
 Boxes (static obstacles, other robots' chassis) are intersected exactly (heightfield_raycast.
 box_hits) on the rays of the azimuths that can reach them.
@@ -50,8 +52,8 @@ class HorizonRayCaster:
     def __init__(self, heights: np.ndarray, resolution_m: float, channels: int) -> None:
         if channels < 1:
             raise ValueError(f"channels must be >= 1, got {channels}")
-        self.marcher = HeightfieldRayCaster(heights, resolution_m)    # its triangles; the last fallback
-        self.heights, self.res, self.channels = self.marcher.heights, self.marcher.res, int(channels)
+        self._surface = HeightfieldRayCaster(heights, resolution_m)    # the triangles; a march off the grid
+        self.heights, self.res, self.channels = self._surface.heights, self._surface.res, int(channels)
         h = self.heights
         self._ny, self._nx = h.shape
         # Flat heights and, per vertex, the rise to its neighbour up (+y), right (+x) and, for the
@@ -99,10 +101,10 @@ class HorizonRayCaster:
         inv = 1.0 / self.res
         gx0, gy0 = origin[0] * inv - 0.5, origin[1] * inv - 0.5
         ax, ay = ux.astype(np.float64) * inv, uy.astype(np.float64) * inv
-        nx, ny = self._nx, self._ny
+        nx = self._nx
         with np.errstate(divide="ignore", invalid="ignore"):     # where each track leaves the vertex grid
             exit_x = np.where(ax > 0, (nx - 1 - gx0) / ax, np.where(ax < 0, -gx0 / ax, np.inf))
-            exit_y = np.where(ay > 0, (ny - 1 - gy0) / ay, np.where(ay < 0, -gy0 / ay, np.inf))
+            exit_y = np.where(ay > 0, (self._ny - 1 - gy0) / ay, np.where(ay < 0, -gy0 / ay, np.inf))
         r_end = np.minimum(np.minimum(exit_x, exit_y), r_max)
         tracks, channels = slope.shape
         # Integer keys: slope quantised to 2^-15, plus track * 2^18, so that one sorted array holds
@@ -152,7 +154,9 @@ class HorizonRayCaster:
         if n == 0:
             return np.full(0, np.nan, np.float32)
         gx, gy = o[0] / self.res - 0.5, o[1] / self.res - 0.5
-        if not (0 <= gx <= self._nx - 1 and 0 <= gy <= self._ny - 1):    # tracks assume an origin over the grid
+        if not (0 <= gx <= self._nx - 1 and 0 <= gy <= self._ny - 1):
+            # Off the terrain (a robot that drove over the edge): rays may pass under the mesh's
+            # edge, which the tracks (rays that start above the ground) do not model; march them.
             return self._march(o, d, min_range_m, max_range_m)
         tracks = n // self.channels
         horiz = np.maximum(np.hypot(d[:, 0], d[:, 1]), np.float32(1e-6))           # (N,)
@@ -208,7 +212,7 @@ class HorizonRayCaster:
 
     def _march(self, o: np.ndarray, d: np.ndarray, min_range_m: float, max_range_m: float) -> np.ndarray:
         d = d.astype(np.float64)
-        f = self.marcher.cast_terrain(o + d * min_range_m, o + d * max_range_m)
+        f = self._surface.cast_terrain(o + d * min_range_m, o + d * max_range_m)
         return (min_range_m + f * (max_range_m - min_range_m)).astype(np.float32)
 
     def _solve_on_triangle(self, o: np.ndarray, d: np.ndarray, at: np.ndarray, min_range_m: float,
@@ -222,7 +226,7 @@ class HorizonRayCaster:
         fi, fj = np.floor(gx), np.floor(gy)
         upper = (gx - fi) + (gy - fj) > 1
         tri = (fj.astype(np.int32) * self._nx + fi.astype(np.int32)) * 2 + upper
-        c = np.take(self.marcher._planes, tri, axis=0, mode="clip")                  # (R, 3)
+        c = np.take(self._surface._planes, tri, axis=0, mode="clip")                  # (R, 3)
         ox, oy = gxo - fi, gyo - fj                                                   # origin in quad coords
         num = c[:, 0] + ox * c[:, 1] + oy * c[:, 2] - np.float32(o[2])
         den = d[:, 2] - dx * c[:, 1] - dy * c[:, 2]

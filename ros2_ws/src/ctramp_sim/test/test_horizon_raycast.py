@@ -71,8 +71,11 @@ def test_flat_ground_is_exact() -> None:
     with SimWorld(terrain, [(1.0, 1.0, 0.0)], CFG) as world:
         caster = HorizonRayCaster(heights, terrain.resolution_m, CFG.channels)
         agree, compared, diff = compare(world, caster, np.array([7.5, 7.5, 0.45]), rotation(0.3, 0.0, 0.0))
-    assert agree[compared].mean() >= 0.999
-    assert np.median(diff) < 1e-3 and diff.max() < 0.01
+        assert agree[compared].mean() >= 0.999
+        assert np.median(diff) < 1e-3 and diff.max() < 0.01
+        # Off the grid, looking in (a robot that drove over the edge): the per-ray march.
+        agree, compared, _ = compare(world, caster, np.array([-1.0, 6.0, 0.45]), rotation(0.3, 0.0, 0.0))
+        assert agree[compared].mean() >= 0.97
 
 
 def test_level_sensor_on_rough_terrain_matches_pybullet(rough) -> None:
@@ -121,11 +124,11 @@ def test_box_and_robots_in_the_world(rough) -> None:
         assert np.count_nonzero(kind == 1) > 20                          # the box is seen
 
 
-def test_sensor_outside_the_grid_and_bad_arguments() -> None:
+def test_sensor_off_the_grid_and_bad_arguments() -> None:
     heights = np.zeros((32, 32), np.float32)
     caster = HorizonRayCaster(heights, 0.125, 2)
     d = np.array([[0.0, 0.0, -1.0], [np.cos(-0.1), 0.0, np.sin(-0.1)]])
-    ranges = caster.cast_terrain(np.array([-1.0, 2.0, 0.2]), d, 0.1, 12.0)   # per-ray march
+    ranges = caster.cast_terrain(np.array([-1.0, 2.0, 0.2]), d, 0.1, 12.0)   # off the grid: marched
     assert np.isnan(ranges[0]) and ranges[1] == pytest.approx(0.2 / np.sin(0.1), abs=0.05)
     with pytest.raises(ValueError, match="whole tracks"):
         caster.cast_terrain(np.array([2.0, 2.0, 0.5]), d[:1], 0.1, 12.0)
