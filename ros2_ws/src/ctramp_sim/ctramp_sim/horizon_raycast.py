@@ -253,9 +253,9 @@ class HorizonRayCaster:
         fraction = (ranges - min_range_m) / span
         kind = np.where(np.isnan(fraction), NO_HIT, TERRAIN)
         fraction = np.where(np.isnan(fraction), np.inf, np.maximum(fraction, 0.0))
-        azimuth = np.arctan2(d[:, 1], d[:, 0]) if len(boxes) else None
+        tracks = self._track_azimuths(d) if len(boxes) else None
         for b, (centre, rotation, half) in enumerate(boxes):
-            rays = self._rays_near(o, azimuth, np.asarray(centre, np.float64), float(np.linalg.norm(half)),
+            rays = self._rays_near(o, tracks, np.asarray(centre, np.float64), float(np.linalg.norm(half)),
                                    max_range_m)
             if rays.size == 0:
                 continue
@@ -266,16 +266,24 @@ class HorizonRayCaster:
         fraction[kind == NO_HIT] = 1.0
         return kind, fraction
 
-    @staticmethod
-    def _rays_near(o: np.ndarray, azimuth: np.ndarray, centre: np.ndarray, radius: float,
+    def _track_azimuths(self, d: np.ndarray) -> tuple[np.ndarray, float]:
+        """(azimuth of each track (T,), largest angle between a ray and its track's azimuth)."""
+        az = np.arctan2(d[:, 1], d[:, 0]).reshape(-1, self.channels)
+        track = az[:, self.channels // 2]
+        spread = float(np.abs((az - track[:, None] + np.pi) % (2 * np.pi) - np.pi).max())
+        return track, spread
+
+    def _rays_near(self, o: np.ndarray, tracks: tuple[np.ndarray, float], centre: np.ndarray, radius: float,
                    max_range_m: float) -> np.ndarray:
-        """Indices of the rays whose horizontal direction meets the circle under the box's bounding
-        sphere: the others cannot hit the box."""
+        """Indices of the rays whose horizontal direction may meet the circle under the box's
+        bounding sphere (tracks within that angle plus the rays' spread): the others cannot hit it."""
+        azimuth, spread = tracks
         rel = centre[:2] - o[:2]
         dist = float(np.hypot(*rel))
         if dist - radius > max_range_m:
             return np.zeros(0, np.int64)
         if dist <= radius + 1e-6:
-            return np.arange(len(azimuth))
+            return np.arange(len(azimuth) * self.channels)
         off = np.abs((azimuth - np.arctan2(rel[1], rel[0]) + np.pi) % (2 * np.pi) - np.pi)
-        return np.flatnonzero(off <= np.arcsin(radius / dist) + 1e-3)
+        near = np.flatnonzero(off <= np.arcsin(radius / dist) + spread + 1e-3)
+        return (near[:, None] * self.channels + np.arange(self.channels)).ravel()
