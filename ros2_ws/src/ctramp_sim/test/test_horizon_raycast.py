@@ -82,6 +82,7 @@ def test_level_sensor_on_rough_terrain_matches_pybullet(rough) -> None:
     terrain, world, caster, xy = rough
     for k, (x, y) in enumerate(xy):
         agree, compared, diff = compare(world, caster, sensor_at(terrain, x, y), rotation(0.9 * k, 0.0, 0.0))
+        print(f"level, pose {k}: {agree[compared].mean():.4f} of rays agree, median |range diff| {np.median(diff):.1e} m")
         assert agree[compared].mean() >= 0.995, (k, agree[compared].mean())
         assert np.median(diff) < 2e-3
     assert caster.own_track_rays <= 10          # a level sensor's beams stay on their track
@@ -94,6 +95,7 @@ def test_tilted_sensor_matches_pybullet(rough, tilt_deg: float, min_agree: float
     for x, y in xy:
         rot = rotation(rng.uniform(0, 2 * np.pi), np.radians(tilt_deg), rng.uniform(0, 2 * np.pi))
         agree, compared, _ = compare(world, caster, sensor_at(terrain, x, y), rot)
+        print(f"tilt {tilt_deg:.0f} deg: {agree[compared].mean():.4f} of rays agree ({caster.own_track_rays} on own tracks)")
         assert agree[compared].mean() >= min_agree, (x, y, agree[compared].mean())
     assert caster.own_track_rays > 0            # the tilt path was exercised
 
@@ -113,6 +115,7 @@ def test_box_and_robots_in_the_world(rough) -> None:
         for k in range(ref.num_robots):
             position, rot = ref.sensor_pose(k)
             agree, compared, _ = compare(ref, caster, position, rot, [ref._boxes[0][1:]], (box,))
+            print(f"world, robot {k}: {agree[compared].mean():.4f} of rays agree")
             assert agree[compared].mean() >= 0.98, (k, agree[compared].mean())
         for a, b in zip(ref.scan_all(), ours.scan_all()):
             n_ref, n_ours = len(a.points_sensor), len(b.points_sensor)
