@@ -30,7 +30,7 @@ terrain (split along the same diagonals as the heightfield), copies of added box
 one proxy per robot whose pose is synchronised before each scan. Ray casts there are
 2-3x faster than in the physics client, where every ray also traverses the heightfield.
 Rays are given in each proxy's base frame (pybullet's parentObjectUniqueId), so their
-end points are constant lists computed once.
+end points are constant arrays computed once.
 """
 from __future__ import annotations
 
@@ -277,8 +277,8 @@ class SimWorld:
             pb.resetBasePositionAndOrientation(proxy, com, q, **self._rays)
         self._proxies_synced_at = self._steps
 
-    def _cast(self, starts: list, ends: list, parent: int = -1) -> tuple[np.ndarray, np.ndarray]:
-        """(hit body ids (-1 = none), hit fractions) for rays in the ray client."""
+    def _cast(self, starts: np.ndarray | list, ends: np.ndarray | list, parent: int = -1) -> tuple[np.ndarray, np.ndarray]:
+        """(hit body ids (-1 = none), hit fractions) for rays ((N, 3) arrays or lists) in the ray client."""
         bodies, fractions = [], []
         for lo in range(0, len(starts), MAX_RAYS_PER_BATCH):
             hits = pb.rayTestBatch(starts[lo:lo + MAX_RAYS_PER_BATCH], ends[lo:lo + MAX_RAYS_PER_BATCH],

@@ -52,7 +52,12 @@ def test_publishes_all_topics_and_obeys_cmd_vel(ros_node, spawn):
     assert ros_node.wait_for_subscriber("/robot1/cmd_vel")
     bad = Twist()
     bad.linear.x = math.nan
-    cmd_pub.publish(bad)  # ignored with a warning, never a crash
+
+    def warned():   # ignored with a warning, never a crash; repeated: a first message can precede matching
+        cmd_pub.publish(bad)
+        return "non-finite" in proc.log_path.read_text()
+
+    assert ros_node.spin_until(warned, timeout_s=30.0)
     go = Twist()
     go.linear.x = 1.0
 
@@ -62,7 +67,6 @@ def test_publishes_all_topics_and_obeys_cmd_vel(ros_node, spawn):
 
     assert ros_node.spin_until(moving, timeout_s=30.0)
     assert proc.poll() is None
-    assert "non-finite" in proc.log_path.read_text()
 
 
 @pytest.mark.parametrize("args, name", [
