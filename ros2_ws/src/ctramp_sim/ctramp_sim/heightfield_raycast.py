@@ -1,8 +1,9 @@
 """A vectorised numpy ray caster for the terrain heightfield plus oriented boxes.
 
-The alternative to pybullet's rayTestBatch for the LiDAR (SimWorld(ray_caster="heightfield")):
-same surface, ~4x less CPU per 5,760-ray scan and single-threaded, so on a 2-core machine it
-leaves a core for the rest of the stack (docs/performance.md has the figures).
+An alternative to pybullet's rayTestBatch for the LiDAR (SimWorld(ray_caster="heightfield")):
+same surface, per ray, single-threaded, but on this project's 2-core Xeon no cheaper than
+pybullet per 5,760-ray scan (docs/performance.md); horizon_raycast (one ground track per
+azimuth) is the fast one, and uses this module's triangles and box test.
 
 Surface: exactly the triangles of SimWorld's ray mesh and of Bullet's heightfield: vertex
 (i, j) at ((i + 0.5) * res, (j + 0.5) * res, heights[j, i]), each quad split along the
