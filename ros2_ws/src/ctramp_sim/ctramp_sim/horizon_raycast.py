@@ -35,7 +35,7 @@ import numpy as np
 
 from ctramp_sim.heightfield_raycast import NO_HIT, TERRAIN, HeightfieldRayCaster, box_hits
 
-_SLOPE_LIMIT = 4.0           # slopes are clipped to +-this: beams are far shallower
+_SLOPE_LIMIT = 4.0           # slopes are clipped to +-this; steeper beams (> 76 deg) are marched
 _KEY_SCALE = 2.0 ** 15       # slope quantum of the integer keys: 3e-5, 0.4 mm of height at 12 m
 _KEY_GAP = 2 ** 18           # > 2 * _SLOPE_LIMIT * _KEY_SCALE: the key range of one track
 _OWN_TRACKS_AT_ONCE = 128    # up to this many rays on their own track: one pass to max range
@@ -191,6 +191,9 @@ class HorizonRayCaster:
             # Not solved on the triangle before an exact candidate: a segment shorter than the 1 mm
             # probe offset, or rounding at its end; the candidate itself is then within ~1 mm.
             out[bad[still]] = own[still] / horiz[bad[still]]
+        steep = np.flatnonzero(np.abs(slope) > 0.99 * _SLOPE_LIMIT)    # > 76 deg: beyond the slope keys
+        if steep.size:
+            out[steep] = self._march(o, d[steep], min_range_m, max_range_m)
         return out
 
     def _ranges(self, o: np.ndarray, d: np.ndarray, horiz: np.ndarray, first: np.ndarray, min_range_m: float,

@@ -33,14 +33,15 @@ def rotation(yaw: float, tilt: float, tilt_axis: float) -> np.ndarray:
 
 
 def compare(world: SimWorld, caster: HorizonRayCaster, position: np.ndarray, rot: np.ndarray,
-            boxes: list = (), box_bodies: tuple[int, ...] = ()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            boxes: list = (), box_bodies: tuple[int, ...] = (),
+            cfg: LidarConfig = CFG) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(agree (N,) bool, compared (N,) bool, |range difference| of rays both hit) for one scan."""
-    lidar = LidarModel(CFG)
+    lidar = LidarModel(cfg)
     starts, ends = lidar.world_rays(position, rot)
     world._sync_proxies()
-    bodies, fractions = world._cast(starts.tolist(), ends.tolist())
-    kind, ours = caster.cast(position, lidar.directions @ rot.T, CFG.min_range_m, CFG.max_range_m, boxes)
-    span = CFG.max_range_m - CFG.min_range_m
+    bodies, fractions = world._cast(starts, ends)
+    kind, ours = caster.cast(position, lidar.directions @ rot.T, cfg.min_range_m, cfg.max_range_m, boxes)
+    span = cfg.max_range_m - cfg.min_range_m
     ref = np.select([bodies == world.ray_mesh_body, bodies == -1] + [bodies == b for b in box_bodies],
                     [TERRAIN, NO_HIT] + [1 + i for i in range(len(box_bodies))], -2)
     compared = ref != -2                                    # not a robot proxy
@@ -73,6 +74,10 @@ def test_flat_ground_is_exact() -> None:
         agree, compared, diff = compare(world, caster, np.array([7.5, 7.5, 0.45]), rotation(0.3, 0.0, 0.0))
         assert agree[compared].mean() >= 0.999
         assert np.median(diff) < 1e-3 and diff.max() < 0.01
+        # A field of view wider than the slope keys (beams steeper than 76 deg are marched).
+        wide = LidarConfig(range_noise_sigma_m=0.0, vertical_fov_deg=170.0)
+        agree, compared, _ = compare(world, caster, np.array([7.5, 7.5, 0.45]), rotation(0.3, 0.0, 0.0), cfg=wide)
+        assert agree[compared].mean() >= 0.99
         # Off the grid, looking in (a robot that drove over the edge): the per-ray march.
         agree, compared, _ = compare(world, caster, np.array([-1.0, 6.0, 0.45]), rotation(0.3, 0.0, 0.0))
         assert agree[compared].mean() >= 0.97
