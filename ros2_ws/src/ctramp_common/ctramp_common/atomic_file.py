@@ -10,7 +10,9 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
-from typing import BinaryIO, Callable
+from typing import BinaryIO, Callable, TypeVar
+
+T = TypeVar("T")
 
 
 class CheckpointError(ValueError):
@@ -46,6 +48,23 @@ def fsync_dir(directory: Path | str) -> None:
         pass
     finally:
         os.close(fd)
+
+
+def load_or_refuse(path: Path | str, load: Callable[[Path], T]) -> T | None:
+    """``load(path)``, or None when there is no file. When load refuses the file (CheckpointError),
+    it is renamed ``<name>.refused`` (kept for inspection, never overwritten by new checkpoints)
+    and the error is raised again saying where it went."""
+    path = Path(path)
+    try:
+        return load(path)
+    except FileNotFoundError:
+        return None
+    except CheckpointError as exc:
+        try:
+            aside = move_aside(path)
+        except OSError:
+            raise exc from None
+        raise CheckpointError(f"{exc} (moved aside to {aside.name})") from None
 
 
 def move_aside(path: Path | str, suffix: str = ".refused") -> Path:

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ctramp_common.atomic_file import CheckpointError, atomic_write, move_aside
+from ctramp_common.atomic_file import CheckpointError, atomic_write, load_or_refuse
 from ctramp_mapping.elevation_map import ElevationMap, ElevationMapConfig
 from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
 
@@ -149,16 +149,9 @@ class Checkpointer:
 
         A refused file is renamed to ``<name>.refused`` (kept for inspection, never overwritten
         by this node's own checkpoints)."""
-        try:
-            ckpt = load_checkpoint(self.path, emap.config, self.robot_id)
-        except FileNotFoundError:
+        ckpt = load_or_refuse(self.path, lambda path: load_checkpoint(path, emap.config, self.robot_id))
+        if ckpt is None:
             return None
-        except CheckpointError as exc:
-            try:
-                aside = move_aside(self.path)
-            except OSError:
-                raise exc from None
-            raise CheckpointError(f"{exc} (moved aside to {aside.name})") from None
         apply_checkpoint(ckpt, emap, trajectory)
         self._saved = (emap.revision, trajectory.revision)
         return ckpt

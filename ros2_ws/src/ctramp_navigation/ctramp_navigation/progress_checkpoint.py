@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ctramp_common.atomic_file import CheckpointError, atomic_write, move_aside
+from ctramp_common.atomic_file import CheckpointError, atomic_write, load_or_refuse
 
 FORMAT_VERSION = 1
 COUNTERS = ("plans", "plan_failures", "recoveries", "reached", "skipped")
@@ -128,16 +128,9 @@ class ProgressCheckpointer:
     def restore(self, task: str, given_waypoints: np.ndarray) -> NavProgress | None:
         """The checked checkpoint, None if there is none; CheckpointError if it is refused (the
         file is then renamed ``<name>.refused``, kept for inspection)."""
-        try:
-            progress = load_progress(self.path, self.robot_id, task, given_waypoints)
-        except FileNotFoundError:
+        progress = load_or_refuse(self.path, lambda path: load_progress(path, self.robot_id, task, given_waypoints))
+        if progress is None:
             return None
-        except CheckpointError as exc:
-            try:
-                aside = move_aside(self.path)
-            except OSError:
-                raise exc from None
-            raise CheckpointError(f"{exc} (moved aside to {aside.name})") from None
         self._saved = progress.key()
         return progress
 
