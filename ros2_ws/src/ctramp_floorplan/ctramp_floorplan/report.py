@@ -156,7 +156,10 @@ def write_report(path: Path, results: dict, manifest: dict, args: argparse.Names
         "## Model", "",
         f"- `{args.model}`: best-validation epoch {prov.get('best_epoch')}, {prov.get('steps')} steps, "
         f"{prov.get('train_crops')} training crops from plan seeds {prov.get('train_plans')}, seed {prov.get('seed')}, "
-        f"bf16 {prov.get('bf16')}, trained on {prov.get('cpu')} ({prov.get('threads')} threads).", "",
+        f"bf16 {prov.get('bf16')}, obstacle BCE weight {prov.get('obstacle_pos_weight', 1.0)}, "
+        f"{prov.get('train_minutes', 'n/a')} min of training to that epoch"
+        + (f" after {prov['init_from_steps']} steps of {prov['init_from']}" if prov.get("init_from") else "")
+        + f", trained on {prov.get('cpu')} ({prov.get('threads')} threads).", "",
         "## Data", "",
         "| split | plans | crops | skipped | mean exploration steps | mean coverage at the end |", "|---|---|---|---|---|---|",
     ]
