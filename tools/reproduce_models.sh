@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The exact pipeline behind every weight file shipped in models/ (see models/README.md), in order.
 # On this 2-core CPU: ~40 min training environments, ~6 min test environments, ~15 min shards,
-# ~55 min fill_residual, ~70 min the three thesis-variant ensembles + CTrAMP, ~25 min the 2D baseline.
+# ~55 min fill_residual, ~70 min the three thesis-variant ensembles + CTrAMP, ~80 min the 2D baseline (17 data, 58 training).
 # Every step is seeded; CPU kernels make the result deterministic for a given machine and thread count.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -39,10 +39,9 @@ cp runs/cpu/models/ctramp.json runs/cpu/models/ctramp.safetensors models/
 cp -r runs/cpu/models/vae_cl runs/cpu/models/vae_traj_raster runs/cpu_vae_1epoch/models/vae models/
 
 # 5. the 2D floor-plan baseline (ctramp_floorplan, models/baseline_2d/README.md)
-#    the config's 30-min budget stops the first invocation; the second resumes it to 58 min in all
+#    one 58-min run with obstacle-weighted BCE (config/cpu.yaml: obstacle_pos_weight 3.0)
 $B/ctramp-generate-2d --config cpu --out data/floorplan2d
-$B/ctramp-train-2d --config cpu --data data/floorplan2d --out runs/baseline_2d
-$B/ctramp-train-2d --config cpu --data data/floorplan2d --out runs/baseline_2d --resume --max-minutes 58
+$B/ctramp-train-2d --config cpu --data data/floorplan2d --out runs/baseline_2d --max-minutes 58
 rm -rf models/baseline_2d && mkdir -p models/baseline_2d && cp runs/baseline_2d/model/baseline_2d.* models/baseline_2d/
 $B/ctramp-benchmark-2d --data data/floorplan2d --model models/baseline_2d --out results/baseline_2d
 
