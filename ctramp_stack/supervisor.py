@@ -270,7 +270,7 @@ def run(args) -> int:
         printer.line(f"[run_stack] error: {exc}")
         return CONFIG_ERROR_EXIT
     printer.line(f"[run_stack] {'resuming' if getattr(args, 'resume', False) else 'fresh'} run {args.run_dir} "
-                 f"(map and navigator checkpoints in {checkpoint_dir(args.run_dir)})")
+                 f"(checkpoints in {checkpoint_dir(args.run_dir)})")
     specs = compose(build_specs(args), getattr(args, "compose", DEFAULT_COMPOSE))
     sup = Supervisor(specs, printer, args.log_dir, args.max_restarts)
 
