@@ -3,8 +3,9 @@
 Subscribes its robot's `elevation_map` (ctramp_msgs/HeightMap) and `peer_trajectories`
 (ctramp_msgs/PeerTrajectoryUpdate, from the relay); predicts when a peer trajectory arrives or
 grows, or the map changes (rate-limited by `min_period_s`, latest data wins, never a queue of
-stale work; a peer's prediction is made again at most every `peer_refresh_period_s` while only
-its inputs moved on, ctramp_inference.prediction_cache); publishes `predicted_map` (nav_msgs/OccupancyGrid heightmap, 0..100 = 0..1 m),
+stale work; a peer's prediction is made again at most every `peer_refresh_period_s` while
+only its inputs moved on, ctramp_inference.prediction_cache); publishes `predicted_map`
+(nav_msgs/OccupancyGrid heightmap, 0..100 = 0..1 m),
 `predicted_heightmap` (ctramp_msgs/HeightMap with confidence) and `working_obstacles`
 (nav_msgs/OccupancyGrid 100/0/-1: observed cells as observed, predicted cells filled — the
 navigator's working map). With several peers it predicts with each trajectory and fuses per
@@ -72,10 +73,10 @@ class InferenceNode(Node):
         self.robot_id = p("robot_id").value
         self.min_period_s = float(p("min_period_s").value)
         self.min_peer_points = int(p("min_peer_points").value)
-        refresh = float(p("peer_refresh_period_s").value)
-        if not 0 <= refresh < float("inf"):
-            raise ValueError(f"parameter peer_refresh_period_s must be finite and >= 0, got {refresh}")
-        self.cache = PeerPredictionCache(refresh)
+        try:
+            self.cache = PeerPredictionCache(float(p("peer_refresh_period_s").value))
+        except ValueError as exc:
+            raise ValueError(f"parameter peer_refresh_period_s: {exc}") from None
         self.working_min_conf = float(p("working_min_confidence").value)
         self.obstacle_cfg = ObstacleConfig(obstacle_height_m=float(p("obstacle_height_m").value))
         rt = float(p("region_threshold").value)
@@ -98,8 +99,7 @@ class InferenceNode(Node):
         self.pending_since: float | None = None
         self.last_run = -1e9
         self.refresh_due_s: float | None = None   # a held-back peer's prediction is due then
-        self.predictions_made = 0     # published predictions
-        self.peer_predictions = 0     # model runs (one per peer and window set)
+        self.predictions_made = 0
         self.peer_grown_at: dict[str, float] = {}
         self.geom: GridGeometry | None = None
         self.peer_frames: dict[str, str] = {}
@@ -208,7 +208,6 @@ class InferenceNode(Node):
             if pred is None:
                 pred = predict_windowed(self.predictor, observed, geometry, xy, region_threshold=self.region_threshold)
                 self.cache.store(peer, inputs[peer], geometry, len(xy), now_s, pred)
-                self.peer_predictions += 1
             preds.append(pred)
         fused = fuse_predictions(observed, preds)
         self.publish(fused)

@@ -15,7 +15,6 @@ than the given ``waypoints`` parameter, another format version, or a corrupt fil
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -95,7 +94,7 @@ def load_progress(path: Path | str, robot_id: str, task: str, given_waypoints: n
         wp = np.asarray(raw, np.float64).reshape(-1, 2)
     except (ValueError, TypeError):
         raise CheckpointError(f"corrupt navigator checkpoint {path}: waypoints are not (x, y) pairs") from None
-    if not np.isfinite(wp).all() or not all(math.isfinite(v) for row in raw for v in row):
+    if not np.isfinite(wp).all():
         raise CheckpointError(f"corrupt navigator checkpoint {path}: non-finite waypoints")
     given = np.asarray(given_waypoints, np.float64).reshape(-1, 2)
     if len(given) and not (given.shape == wp.shape and np.allclose(given, wp, atol=1e-6)):

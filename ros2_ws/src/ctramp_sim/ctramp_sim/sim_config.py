@@ -30,8 +30,8 @@ PARAMETERS: dict[str, tuple[object, str]] = {
     "lidar_range_m": (12.0, "LiDAR maximum range [m]"),
     "lidar_noise_sigma_m": (0.01, "LiDAR Gaussian range noise [m]"),
     "lidar_threads": (2, "rayTestBatch threads, pybullet ray caster only (0 = Bullet decides)"),
-    "lidar_ray_caster": ("horizon", "LiDAR ray caster: horizon (numpy, one ground track per azimuth; ~3x less "
-                                    "CPU than pybullet), heightfield (numpy, per ray) or pybullet (rayTestBatch on "
+    "lidar_ray_caster": ("horizon", "LiDAR ray caster: horizon (numpy, one ground track per azimuth; 2.4-2.7x "
+                                    "less CPU than pybullet), heightfield (numpy, per ray) or pybullet (rayTestBatch on "
                                     "the mesh; the only one that sees other robots' wheels, the others see their "
                                     "chassis box); docs/performance.md"),
     "physics_hz": (240.0, "physics step rate [Hz]"),

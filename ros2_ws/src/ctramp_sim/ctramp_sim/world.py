@@ -116,9 +116,11 @@ class SimWorld:
             self._robots.append(self._add_robot(float(x), float(y), float(yaw)))
         self._cmd = np.zeros((len(self._robots), 2))         # (v, w) commanded
         self._yaw_integral = np.zeros(len(self._robots))     # [rad] integrated yaw-rate error
-        self._heightfield = (HeightfieldRayCaster(terrain.heights, terrain.resolution_m) if ray_caster == "heightfield"
-                             else HorizonRayCaster(terrain.heights, terrain.resolution_m, lidar_cfg.channels)
-                             if ray_caster == "horizon" else None)
+        self._heightfield: HeightfieldRayCaster | HorizonRayCaster | None = None   # numpy casters
+        if ray_caster == "heightfield":
+            self._heightfield = HeightfieldRayCaster(terrain.heights, terrain.resolution_m)
+        elif ray_caster == "horizon":
+            self._heightfield = HorizonRayCaster(terrain.heights, terrain.resolution_m, lidar_cfg.channels)
         self._boxes: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []  # (ray body, centre, rot, half)
         chassis_z, chassis_size = chassis_box(spec)
         self._chassis_centre, self._chassis_half = np.array([0.0, 0.0, chassis_z]), np.asarray(chassis_size) / 2
