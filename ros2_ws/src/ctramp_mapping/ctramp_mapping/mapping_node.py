@@ -97,6 +97,8 @@ class MappingNode(Node):
         stamp, pos, quat = rc.odometry_pose(msg)
         map_cfg = self.emap.config
         now = self.get_clock().now().nanoseconds * 1e-9   # 0 until /clock runs: then the newest pose
+        if now > 0 and self.cfg.max_stamp_ahead_s > 0:
+            self._forget_future_poses(now + self.cfg.max_stamp_ahead_s)
         now = now if now > 0 else (self.odom.newest_stamp_s if np.isfinite(self.odom.newest_stamp_s) else 0.0)
         reason = implausible_pose(stamp, now, self.cfg.max_stamp_ahead_s, pos,
                                   (map_cfg.origin_x_m, map_cfg.origin_y_m), map_cfg.size_m) \
@@ -111,6 +113,15 @@ class MappingNode(Node):
                                           "its stamps were shifted to end before now")
         self.trajectory.add(stamp, float(pos[0]), float(pos[1]), float(pos[2]))
         self._fuse_pending(force=False)
+
+    def _forget_future_poses(self, limit_s: float) -> None:
+        """Poses taken before /clock ran could not be checked: drop those now ahead of the clock."""
+        if self.odom.newest_stamp_s <= limit_s:
+            return
+        n = self.odom.drop_after(limit_s)
+        self.trajectory.drop_after(limit_s)
+        self._drop("odom", f"{n} pose(s) taken before the clock ran are stamped more than "
+                   f"{self.cfg.max_stamp_ahead_s:g} s ahead of it now: forgotten")
 
     def _on_cloud(self, msg: PointCloud2) -> None:
         if msg.header.frame_id != self.cfg.expected_cloud_frame:

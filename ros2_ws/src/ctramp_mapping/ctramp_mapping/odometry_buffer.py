@@ -101,6 +101,14 @@ class OdometryBuffer:
         self._quat[k] = q / np.linalg.norm(q)
         return ""
 
+    def drop_after(self, stamp_s: float) -> int:
+        """Forget the poses stamped after stamp_s; returns how many. A pose accepted before the
+        clock was known (nothing to judge its stamp against) may turn out far in the future once it
+        runs: without this, every true pose after it would be refused as out of order."""
+        n = int((self._ordered(self._stamps) > stamp_s).sum())
+        self._size -= n
+        return n
+
     def _ordered(self, arr: np.ndarray) -> np.ndarray:
         return np.roll(arr, -self._start, axis=0)[: self._size]
 

@@ -56,6 +56,14 @@ class TrajectoryRecorder:
         self._n = n
         self.revision += max(n, 1)
 
+    def drop_after(self, stamp_s: float) -> int:
+        """Forget the kept points stamped after stamp_s (see OdometryBuffer.drop_after); returns how many."""
+        n = int((self.stamps > stamp_s).sum())
+        if n:
+            self._n -= n
+            self.revision += 1
+        return n
+
     def continue_at(self, stamp_s: float) -> float:
         """Shift every kept stamp so the trajectory ends before ``stamp_s``; returns the shift [s].
 

@@ -120,3 +120,20 @@ def test_implausible_odometry_is_refused_before_it_can_poison_the_buffer() -> No
     assert implausible_pose(3.0e9, 9.0, 0.0, ok, (0.0, 0.0), 30.0) == ""        # check off
     assert "outside the map" in implausible_pose(10.0, 9.0, 5.0, np.array([1e30, 5.0, 0.0]), (0.0, 0.0), 30.0)
     assert implausible_pose(10.0, 9.0, 5.0, np.array([-29.0, 59.0, 0.0]), (0.0, 0.0), 30.0) == ""
+
+
+def test_poses_stamped_in_the_future_can_be_forgotten() -> None:
+    """A pose taken before /clock ran may be 1e6 s ahead; dropping it lets true poses in again."""
+    buf = OdometryBuffer(OdometryBufferConfig(capacity=4, max_gap_s=2.0))
+    rec = TrajectoryRecorder(min_distance_m=0.0)
+    q = np.array([0.0, 0.0, 0.0, 1.0])
+    for t in (1.0, 2.0, 3.0, 4.0, 1e6):   # the ring wraps: the oldest pose is overwritten
+        assert buf.add(t, np.array([t, 0.0, 0.0]), q) == ""
+        assert rec.add(t, t, 0.0)
+    assert "out-of-order" in buf.add(5.0, np.zeros(3), q) and not rec.add(5.0, 5.0, 0.0)
+    revision = rec.revision
+    assert buf.drop_after(10.0) == 1 and rec.drop_after(10.0) == 1 and rec.revision > revision
+    assert buf.newest_stamp_s == 4.0 and len(buf) == 3 and list(rec.stamps) == [1.0, 2.0, 3.0, 4.0]
+    assert buf.add(5.0, np.array([5.0, 0.0, 0.0]), q) == "" and rec.add(5.0, 5.0, 0.0)
+    assert np.allclose(buf.lookup(4.5).position, [4.5, 0.0, 0.0])
+    assert buf.drop_after(10.0) == 0 and rec.drop_after(10.0) == 0

@@ -27,9 +27,18 @@ def grid_problem(resolution_m: float, origin_xy: tuple[float, float], width: int
     values = np.asarray(data, dtype=np.int8)
     if ((values < -1) | (values > 100)).any():
         return "cell values outside -1..100"
-    if now_s > 0 and stamp_s - now_s > max_ahead_s:
+    if ahead_of_clock(stamp_s, now_s, max_ahead_s):
         return f"stamp {stamp_s:.3f} s is ahead of the clock ({now_s:.3f} s)"
     return ""
+
+
+def ahead_of_clock(stamp_s: float | None, now_s: float, max_ahead_s: float = MAX_MAP_AHEAD_S) -> bool:
+    """True when stamp_s is more than max_ahead_s ahead of a running clock (now_s > 0).
+
+    Before the first /clock nothing can be judged, so an input stamped far in the future may be
+    taken then; the node asks this of what it holds once the clock runs and drops such inputs,
+    which would otherwise win over every later (true) one for good."""
+    return stamp_s is not None and now_s > 0 and stamp_s - now_s > max_ahead_s
 
 
 def status_body(state: str, goal_index: int, goal_xy: list | None, reason: str, stats: dict[str, Any],

@@ -43,7 +43,7 @@ from ctramp_common.qos import MAP_QOS, SENSOR_QOS, STATUS_QOS
 from ctramp_common.transforms import quat_to_yaw
 from ctramp_msgs.msg import HeightMap
 from ctramp_navigation.exploration import Explorer
-from ctramp_navigation.map_inputs import grid_problem, status_body
+from ctramp_navigation.map_inputs import ahead_of_clock, grid_problem, status_body
 from ctramp_navigation.navigator import Navigator, NavState
 from ctramp_navigation.navigator_params import (PARAMETERS, explorer_config, given_waypoints, navigator_config,
                                                 sample_waypoints)
@@ -127,7 +127,21 @@ class NavigatorNode(Node):
         return grid_problem(info.resolution, (o.x, o.y), info.width, info.height, msg.data, msg.header.frame_id,
                             self.p["frame_id"], stamp_to_s(msg.header.stamp), now)
 
+    def _forget_future_inputs(self) -> None:
+        """Drop held maps and the prediction stamped far ahead of the clock (taken before it ran)."""
+        now = self._now_s()
+        for which in [k for k, (stamp, _) in self.maps.items() if ahead_of_clock(stamp, now)]:
+            self._warn(f"held {which} map stamped {self.maps.pop(which)[0]:.3f} s, ahead of the clock "
+                       f"({now:.3f} s): forgotten")
+            if self.map_in_use and self.map_in_use[0] == which:
+                self.map_in_use = None
+        if ahead_of_clock(self.prediction_stamp, now):
+            self._warn(f"prediction in use stamped {self.prediction_stamp:.3f} s, ahead of the clock: forgotten")
+            self.nav.clear_prediction()
+            self.prediction_stamp = None
+
     def _on_map(self, which: str, msg: OccupancyGrid) -> None:
+        self._forget_future_inputs()
         problem = self._map_problem(msg)
         held = self.maps.get(which)
         if not problem and held is not None and stamp_to_s(msg.header.stamp) < held[0]:
@@ -154,6 +168,9 @@ class NavigatorNode(Node):
             hm = heightmap_from_msg(msg)
             if hm.confidence is None:
                 raise ValueError("it has no confidence layer")
+            self._forget_future_inputs()
+            if ahead_of_clock(hm.stamp_s, self._now_s()):
+                raise ValueError(f"stamp {hm.stamp_s:.3f} s is ahead of the clock ({self._now_s():.3f} s)")
             if "obstacles" not in self.maps:
                 return  # nothing observed yet to put it under; the next prediction will do
             if self.map_in_use and self.map_in_use[0] != "obstacles":

@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from ctramp_navigation.map_inputs import grid_problem, status_body
+from ctramp_navigation.map_inputs import ahead_of_clock, grid_problem, status_body
 
 GOOD = dict(resolution_m=0.1, origin_xy=(0.0, 0.0), width=2, height=2, data=[0, 100, -1, 0],
             frame_id="map", expected_frame="map", stamp_s=10.0, now_s=10.0)
@@ -29,3 +29,8 @@ def test_no_clock_skips_the_stamp_check_and_status_body() -> None:
     body = status_body("active", 1, [2.0, 3.0], "", {"reached": 1, "skipped": 0, "recoveries": 2}, 3, "obstacles",
                        "patrol", True, None, 12.34567)
     assert body["state"] == "active" and body["recoveries"] == 2 and body["stamp_s"] == 12.346
+
+
+def test_ahead_of_clock_needs_a_running_clock() -> None:
+    assert ahead_of_clock(1e6, 10.0) and not ahead_of_clock(14.0, 10.0)
+    assert not ahead_of_clock(1e6, 0.0) and not ahead_of_clock(None, 10.0)

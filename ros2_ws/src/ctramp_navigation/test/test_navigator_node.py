@@ -106,3 +106,47 @@ def test_node_rejects_bad_parameters(spawn):
                   "-p", "waypoints:=[1.0, 2.0, 3.0]"], name="bad")
     assert proc.wait(timeout=30) == 2
     assert "waypoints" in proc.log_path.read_text()
+
+
+def test_map_stamped_in_the_future_before_the_clock_runs_is_forgotten(ros_node, spawn):
+    """Before the first /clock a map's stamp cannot be judged; one stamped 1e6 s would otherwise
+    win over every true map for good (found by tools/fuzz_topics.py)."""
+    from rosgraph_msgs.msg import Clock
+
+    proc = spawn(["python", "-m", "ctramp_navigation.navigator_node", "--ros-args", "-r", f"__ns:={NS}",
+                  "-p", "use_sim_time:=true", "-p", "waypoints:=[8.0, 5.0]"], name="navigator_future")
+    n = ros_node.node
+    got = collect(ros_node)
+    map_pub = n.create_publisher(OccupancyGrid, f"{NS}/obstacles", MAP_QOS)
+    assert ros_node.wait_for_subscriber(f"{NS}/obstacles", 30.0), proc.log_path.read_text()
+    free = np.zeros((100, 100), np.int8)
+    map_pub.publish(occupancy_grid_msg(free, 0.1, 1.0e6))   # no /clock yet: taken
+    ros_node.spin_until(lambda: False, 1.0)
+    clock_pub = n.create_publisher(Clock, "/clock", 10)
+    odom_pub = n.create_publisher(Odometry, f"{NS}/odom", ODOM_QOS)
+    t0 = [10.0]
+
+    def tick() -> None:
+        t0[0] += 0.05
+        c = Clock()
+        c.clock.sec, c.clock.nanosec = int(t0[0]), int((t0[0] % 1) * 1e9)
+        clock_pub.publish(c)
+        odom_pub.publish(odom(2.0, 5.0, 0.0))
+
+    timer = n.create_timer(0.05, tick)
+    assert ros_node.spin_until(lambda: got["status"], 30.0), proc.log_path.read_text()
+    wall = free.copy()
+    wall[30:70, 50:53] = 100   # across the straight line to the goal
+    map_pub.publish(occupancy_grid_msg(wall, 0.1, t0[0]))
+
+    def around_the_wall(plan: Path) -> bool:
+        xy = np.array([(p.pose.position.x, p.pose.position.y) for p in plan.poses]).reshape(-1, 2)
+        at_wall = xy[(xy[:, 0] > 4.9) & (xy[:, 0] < 5.4)]
+        return len(at_wall) > 0 and bool((np.abs(at_wall[:, 1] - 5.0) > 2.0).all())
+
+    assert ros_node.spin_until(lambda: got["plan"] and around_the_wall(got["plan"][-1]), 30.0), \
+        proc.log_path.read_text()
+    timer.cancel()
+    log = proc.log_path.read_text()
+    # taken before the clock ran and forgotten once it did (or, had it come late, refused outright)
+    assert "ahead of the clock" in log, log
