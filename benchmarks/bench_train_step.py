@@ -143,12 +143,16 @@ def main() -> None:
             b = args.ctramp_batch or preset.ctramp_train.batch_size
             model = build_ctramp(preset).train()
             batch = fake_batch(b, preset.map_cells, rng)
+            maps = map_channels(batch["height"])
+            if preset.channels_last:   # as ctramp-train does
+                model = model.to(memory_format=torch.channels_last)
+                maps = maps.contiguous(memory_format=torch.channels_last)
             opt = torch.optim.AdamW(param_groups(model, 0.1), lr=1e-4)
             model = distributed.wrap(model, info, dev)
 
             def step() -> None:
                 with torch.autocast("cpu", dtype=torch.bfloat16, enabled=args.bf16):
-                    t, m, scale = model(batch["tokens"], batch["attention_mask"], map_channels(batch["height"]))
+                    t, m, scale = model(batch["tokens"], batch["attention_mask"], maps)
                 loss = clip_loss(gather_with_grad(t.float()), gather_with_grad(m.float()), scale)
                 opt.zero_grad()
                 loss.backward()
@@ -189,7 +193,7 @@ def main() -> None:
         launch = f"torchrun W={info.world_size}" if info.enabled else "plain"
         load_s = loader_seconds(args.data, stage, b, preset, args.steps) if args.data and stage != "ctramp" else 0.0
         print(f"{launch:12s} {stage:16s} batch {b:3d} cells {preset.map_cells} bf16={args.bf16} "
-              f"channels_last={preset.channels_last and stage != 'ctramp'}: median {med:.3f} s/step "
+              f"channels_last={preset.channels_last}: median {med:.3f} s/step "
               f"(min {min(times):.3f}, {args.steps} runs), {n_params / 1e6:.2f} M params, "
               f"{b / (med + load_s):.1f} samples/s incl. data loading {load_s:.3f} s/batch, "
               f"10 min = {600 / (med + load_s):.0f} steps", flush=True)

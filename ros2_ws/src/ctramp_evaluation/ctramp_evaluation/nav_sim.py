@@ -20,6 +20,7 @@ import numpy as np
 from ctramp_datasets.episode import _border_mask, _own_obstacle_grid, make_terrain, EpisodeConfig
 from ctramp_mapping.elevation_map import ElevationMap, ElevationMapConfig
 from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
+from ctramp_navigation.costmap import CostmapConfig
 from ctramp_navigation.navigator import Navigator, NavigatorConfig
 from ctramp_navigation.prediction_costmap import PredictionCostConfig
 from ctramp_sim.lidar import LidarConfig
@@ -37,6 +38,7 @@ class SimSettings:
     border_wall_m: float = 0.25
     collision_clearance_m: float = 0.22
     trajectory_min_distance_m: float = 0.1
+    unknown_cost: float = 0.0            # the navigator's CostmapConfig.unknown_cost (0 = optimistic)
 
     def terrain_config(self) -> TerrainConfig:
         return TerrainConfig(obstacle_density=self.obstacle_density)
@@ -66,8 +68,9 @@ class SimRobot:
                  emap: ElevationMap | None = None) -> None:
         self.k, self.id, self.settings = k, f"robot{k + 1}", settings
         self.res = terrain.resolution_m
-        self.nav = Navigator(nav_cfg or NavigatorConfig(control_period_s=settings.control_period_s),
-                             PredictionCostConfig())
+        self.nav = Navigator(nav_cfg or NavigatorConfig(
+            costmap=CostmapConfig(unknown_cost=settings.unknown_cost), control_period_s=settings.control_period_s),
+            PredictionCostConfig())
         self.emap = emap or ElevationMap(ElevationMapConfig(size_m=terrain.size_m, cells=terrain.shape[0],
                                                             max_range_m=lidar.max_range_m + 1.0))
         self.traj = TrajectoryRecorder(settings.trajectory_min_distance_m)

@@ -11,7 +11,11 @@ bf16: false
 channels_last: true    # NHWC map networks in training: 1.8x faster fill_residual steps on this CPU (bench_train_step.py)
 trajectory: {d_model: 128, n_layers: 4, n_heads: 4, d_ff: 512, dropout: 0.0, embed_dim: 128}
 map: {depth: 18, base_width: 32, embed_dim: 128, dropout: 0.0}
-ctramp_train: {batch_size: 64, lr: 5.0e-4, weight_decay: 0.1, epochs: 100, max_minutes: 20.0, warmup_steps: 50, grad_clip: 1.0}
+# CTrAMP: cosine schedule over 3,600 steps (~1.4 epochs of 306 environments, ~0.8 s/step), validated
+# every 250 steps on 1,000 fixed val pairs (retrieval pool), early stopping after 4 rounds.
+ctramp_train: {batch_size: 64, lr: 5.0e-4, weight_decay: 0.1, epochs: 100, max_minutes: 55.0, warmup_steps: 100,
+               grad_clip: 1.0, schedule: cosine, max_steps: 3600, min_lr_frac: 0.05, val_every_steps: 250,
+               val_samples: 1000, patience: 4}
 random_subtrajectory_prob: 0.3
 ensemble:
   widths: [16, 32, 64]  # half the paper's 32/64/128

@@ -44,6 +44,8 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "inflation_radius_m": (1.0, "[m] soft cost falls to zero at this obstacle distance"),
     "border_wall_m": (0.25, "[m] virtual obstacle along the map edge (no terrain beyond it; 0 = none)"),
     "unknown_is_obstacle": (False, "plan pessimistically through unknown cells"),
+    "unknown_cost": (0.0, "extra soft cost of an unknown cell (x step length; 0 = optimistic); predicted free "
+                     "cells pay it times (1 - confidence), so > 0 makes the planner prefer where a peer drove"),
     "lookahead_m": (0.9, "[m] pure-pursuit lookahead"),
     "cruise_speed_mps": (1.0, "[m/s] forward speed on straight stretches"),
     "max_speed_mps": (2.0, "[m/s] hard speed limit (Jackal top speed)"),
@@ -68,7 +70,8 @@ def navigator_config(p: dict[str, Any]) -> NavigatorConfig:
         costmap=CostmapConfig(robot_radius_m=p["robot_radius_m"],
                               inflation_radius_m=p["inflation_radius_m"],
                               border_wall_m=p["border_wall_m"],
-                              unknown_is_obstacle=p["unknown_is_obstacle"]),
+                              unknown_is_obstacle=p["unknown_is_obstacle"],
+                              unknown_cost=p["unknown_cost"]),
         follower=PurePursuitConfig(lookahead_m=p["lookahead_m"],
                                    cruise_speed_mps=p["cruise_speed_mps"],
                                    max_speed_mps=p["max_speed_mps"],

@@ -1,7 +1,7 @@
 """ctramp-relay: the simulated radio between robots (thesis 3.2).
 
-Subscribes every robot's /<id>/trajectory and /<id>/odom; while two robots are
-within comm_range_m of each other it delivers each one's trajectory to the
+Subscribes every robot's /<id>/trajectory (and /<id>/odom with position_source odom); while two
+robots are within comm_range_m of each other it delivers each one's trajectory to the
 other on /<id>/peer_trajectories (only trajectories travel, never maps).
 Crash recovery: a new subscriber on /<id>/peer_trajectories (a restarted inference node) or a
 std_msgs/String "<id>" on /relay/resync makes every link to <id> resend its whole trajectory
@@ -42,6 +42,9 @@ _ROBOT_ID = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
 _PARAMS: dict[str, tuple[Any, str]] = {
     "robot_ids": (["robot1", "robot2"], "robots on the radio (ignored when num_robots > 0)"),
     "num_robots": (0, "when > 0, robot_ids becomes robot1..robotN"),
+    "position_source": ("trajectory", "where robot positions for the range check come from: trajectory (the "
+                        "newest point of each accepted /<id>/trajectory message: <= 0.5 s and 0.1 m behind, "
+                        "and 2 messages/s instead of 50) | odom (every /<id>/odom message)"),
     "tick_rate_hz": (5.0, "[Hz] radio timer: range check, sends, queue service"),
     "diagnostics_rate_hz": (1.0, "[Hz] /relay/diagnostics publication rate"),
     "comm_range_m": (10.0, "[m] a link opens at distance <= comm_range_m"),
@@ -95,6 +98,9 @@ class RelayNode(Node):
         for rid in self.robot_ids:
             if not _ROBOT_ID.fullmatch(rid):
                 raise ValueError(f"parameter robot_ids: {rid!r} is not a valid robot id (letters, digits, _)")
+        if p["position_source"] not in ("trajectory", "odom"):
+            raise ValueError(f"parameter position_source must be 'trajectory' or 'odom', got {p['position_source']!r}")
+        self.positions_from_trajectory = p["position_source"] == "trajectory"
         for name in ("tick_rate_hz", "diagnostics_rate_hz"):
             if not p[name] > 0.0:
                 raise ValueError(f"parameter {name} must be > 0, got {p[name]}")
@@ -123,8 +129,9 @@ class RelayNode(Node):
         for r in self.robot_ids:
             self.create_subscription(Trajectory, f"/{r}/trajectory",
                                      lambda msg, r=r: self._on_trajectory(r, msg), TRAJECTORY_QOS)
-            self.create_subscription(Odometry, f"/{r}/odom", lambda msg, r=r: self._on_odom(r, msg),
-                                     SENSOR_QOS)
+            if not self.positions_from_trajectory:
+                self.create_subscription(Odometry, f"/{r}/odom", lambda msg, r=r: self._on_odom(r, msg),
+                                         SENSOR_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/relay/diagnostics", 10)
         self.create_timer(1.0 / p["tick_rate_hz"], self._tick)
         self.create_timer(1.0 / p["diagnostics_rate_hz"], self._publish_diagnostics)
@@ -140,6 +147,8 @@ class RelayNode(Node):
                                                 claimed_robot_id=msg.robot_id)
         if not result.accepted:
             self._reject(robot_id, "trajectory", result.reason)
+        elif self.positions_from_trajectory and len(msg.x):
+            self.network.update_position(robot_id, float(msg.x[-1]), float(msg.y[-1]))  # finite: accepted
 
     def _on_matched(self, robot_id: str, info: Any) -> None:
         if info.total_count_change > 0:  # a new receiver: it holds nothing yet

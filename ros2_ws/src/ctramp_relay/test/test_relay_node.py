@@ -35,7 +35,8 @@ def test_relay_gates_by_range_and_survives_bad_input(ros_node, spawn) -> None:
 
     proc = spawn(["python", "-m", "ctramp_relay.relay_node", "--ros-args", "-p", "use_sim_time:=false",
                   "-p", "robot_ids:=[robot1, robot2]", "-p", f"comm_range_m:={RANGE_M}",
-                  "-p", "tick_rate_hz:=20.0", "-p", "diagnostics_rate_hz:=10.0"], name="relay")
+                  "-p", "tick_rate_hz:=20.0", "-p", "diagnostics_rate_hz:=10.0", "-p", "position_source:=odom"],
+                 name="relay")
     node = ros_node.node
     positions = {"robot1": (0.0, 0.0), "robot2": (25.0, 0.0)}
     odom_pubs = {r: node.create_publisher(Odometry, f"/{r}/odom", 10) for r in positions}
@@ -101,9 +102,43 @@ def test_relay_gates_by_range_and_survives_bad_input(ros_node, spawn) -> None:
     assert "rejected trajectory on /robot2" in log and "non-finite point: x[150]" in log
 
 
+def test_positions_from_trajectories_gate_the_link(ros_node, spawn) -> None:
+    """position_source trajectory (the default): the newest point of each accepted trajectory
+    message is the robot's position; no odometry is needed."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from ctramp_msgs.msg import PeerTrajectoryUpdate, Trajectory
+    from ctramp_common.qos import PEER_QOS, TRAJECTORY_QOS
+
+    proc = spawn(["python", "-m", "ctramp_relay.relay_node", "--ros-args", "-p", "use_sim_time:=false",
+                  "-p", "robot_ids:=[robot1, robot2]", "-p", f"comm_range_m:={RANGE_M}",
+                  "-p", "tick_rate_hz:=20.0", "-p", "diagnostics_rate_hz:=10.0"], name="relay_traj_pos")
+    node = ros_node.node
+    pubs = {r: node.create_publisher(Trajectory, f"/{r}/trajectory", TRAJECTORY_QOS) for r in ("robot1", "robot2")}
+    received: list[PeerTrajectoryUpdate] = []
+    node.create_subscription(PeerTrajectoryUpdate, "/robot1/peer_trajectories", received.append, PEER_QOS)
+    diag: dict[str, dict[str, str]] = {}
+    node.create_subscription(DiagnosticArray, "/relay/diagnostics", lambda m: diag.update(
+        {s.hardware_id: {kv.key: kv.value for kv in s.values} for s in m.status}), 10)
+    link = lambda key: diag.get("robot2->robot1", {}).get(key, "")  # noqa: E731
+    assert ros_node.wait_for_subscriber("/robot2/trajectory", 30.0), proc.log_path.read_text()
+    far = _trajectory_msg("robot2", 100)   # x 1.0 .. 10.9, y 0 .. 49.5: ends ~50 m from robot1
+    pubs["robot1"].publish(_trajectory_msg("robot1", 10))   # ends at (1.9, 4.5)
+    pubs["robot2"].publish(far)
+    assert ros_node.spin_until(lambda: link("source_points") == "100" and link("in_range") == "False", 30.0), diag
+    assert received == []
+    near = _trajectory_msg("robot2", 110)   # the same points plus 10 more; its last, moved next to robot1
+    x, y = np.frombuffer(near.x, np.float32).copy(), np.frombuffer(near.y, np.float32).copy()
+    x[100:], y[100:] = np.linspace(9.0, 3.0, 10), np.linspace(40.0, 6.0, 10)
+    near.x, near.y = array.array("f", x.tobytes()), array.array("f", y.tobytes())
+    pubs["robot2"].publish(near)
+    assert ros_node.spin_until(lambda: link("in_range") == "True" and received, 30.0), (diag, proc.log_path.read_text())
+
+
 @pytest.mark.parametrize("param, name", [("comm_range_m:=-1.0", "comm_range_m"),
                                          ("dropout_segments:=[0.5]", "dropout_segments"),
-                                         ("tick_rate_hz:=0.0", "tick_rate_hz")])
+                                         ("tick_rate_hz:=0.0", "tick_rate_hz"),
+                                         ("position_source:=gps", "position_source")])
 def test_bad_parameter_exits_non_zero_naming_it(spawn, param: str, name: str) -> None:
     proc = spawn(["python", "-m", "ctramp_relay.relay_node", "--ros-args", "-p", param], name="relay_bad")
     assert proc.wait(timeout=60) == 2

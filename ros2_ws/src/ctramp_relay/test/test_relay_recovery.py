@@ -18,7 +18,8 @@ import pytest
 pytestmark = pytest.mark.ros
 
 RELAY = ["python", "-m", "ctramp_relay.relay_node", "--ros-args", "-p", "robot_ids:=[robot1, robot2]",
-         "-p", "tick_rate_hz:=20.0", "-p", "diagnostics_rate_hz:=10.0", "-p", "max_points_per_msg:=100"]
+         "-p", "tick_rate_hz:=20.0", "-p", "diagnostics_rate_hz:=10.0", "-p", "max_points_per_msg:=100",
+         "-p", "position_source:=odom"]
 
 
 def trajectory_msg(n: int):

@@ -51,12 +51,15 @@ def ensemble_inputs(batch: dict, method: str, device: torch.device) -> tuple[tor
 
 # ----------------------------------------------------------------------------- step functions
 
-def ctramp_step_loss(model: CTrAMP, batch: dict, device: torch.device, bf16: bool) -> torch.Tensor:
+def ctramp_step_loss(model: CTrAMP, batch: dict, device: torch.device, bf16: bool,
+                     channels_last: bool = False) -> torch.Tensor:
     """CLIP loss of the batch; under torchrun, of the global batch: every rank's embeddings are
     gathered (with gradients), so each pair is contrasted with all W x B - 1 others, as open_clip."""
+    maps = map_channels(batch["height"].to(device))
+    if channels_last:  # the map encoder was converted too (run_stage)
+        maps = maps.contiguous(memory_format=torch.channels_last)
     with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
-        t, m, scale = model(batch["tokens"].to(device), batch["attention_mask"].to(device),
-                            map_channels(batch["height"].to(device)))
+        t, m, scale = model(batch["tokens"].to(device), batch["attention_mask"].to(device), maps)
     return clip_loss(gather_with_grad(t.float()), gather_with_grad(m.float()), scale)  # (W*B, E) each
 
 

@@ -107,7 +107,7 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
     if len(train_ds) == 0:
         raise SystemExit(f"{data_dir}: the train split has no samples for stage {stage}")
     model.to(device)
-    if preset.channels_last and stage != "ctramp":
+    if preset.channels_last:   # NHWC conv weights (the map networks); the transformer is unchanged
         model.to(memory_format=torch.channels_last)
     groups = param_groups(model, tcfg.weight_decay)
     optimizer = torch.optim.AdamW(groups, lr=tcfg.lr)
@@ -162,7 +162,7 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
             for g in optimizer.param_groups:
                 g["lr"] = _lr_at(step, tcfg, total_steps)
             if stage == "ctramp":
-                loss, parts = ctramp_step_loss(model, batch, device, preset.bf16), {}
+                loss, parts = ctramp_step_loss(model, batch, device, preset.bf16, preset.channels_last), {}
             else:
                 loss, parts = ensemble_step_loss(model, batch, device, preset.bf16, preset.channels_last)
             optimizer.zero_grad(set_to_none=True)
