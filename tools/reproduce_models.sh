@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The exact pipeline behind every weight file shipped in models/ (see models/README.md), in order.
 # On this 2-core CPU: ~40 min training environments, ~6 min test environments, ~15 min shards,
-# ~55 min fill_residual, ~70 min the three thesis-variant ensembles + CTrAMP, ~80 min the 2D baseline (17 data, 58 training).
-# Every step is seeded; CPU kernels make the result deterministic for a given machine and thread count.
+# ~55 min fill_residual, ~95 min CTrAMP + the three thesis-variant ensembles, ~80 min the 2D baseline (17 data, 58 training).
+# Every step is seeded; CPU kernels make the result deterministic for a given machine and thread count,
+# except that the time-budgeted stages (the three thesis VAEs) stop after 14 min: their step count
+# depends on how fast the machine is and on what else runs (models/README.md gives the counts).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
@@ -19,9 +21,6 @@ $B/ctramp-build-dataset --bags data/bags --out data/dataset --cells 128 --val-se
 $B/ctramp-build-dataset --bags data/bags_test --out data/dataset_test --cells 128 --rotations 0
 $B/ctramp-build-dataset --bags data/bags_val60 --out data/dataset_val60 --cells 128 --rotations 0 \
     --val-seeds 2000000:2000040 --test-seeds 1000000:1000200
-#    the thesis-variant models below were trained on the first 107 environments only
-$B/ctramp-build-dataset --bags $(seq -f "data/bags/env_%06g" 0 106) --out data/dataset_107 --cells 128 \
-    --val-seeds ends-in-9
 
 # 3. fill_residual, the default model: 300+ environments, cosine schedule, early stopping on val
 $B/ctramp-train --config cpu --data data/dataset --out runs/fill_residual --stage fill_residual
@@ -29,14 +28,16 @@ rm -rf models/fill_residual && cp -r runs/fill_residual/models/fill_residual mod
 $B/ctramp-calibrate --model-dir models --method fill_residual --data data/dataset_val60 --split val \
     --out results/training/fill_residual_calibration.json
 
-# 4. CTrAMP, then the thesis's baseline VAE, VAE+CL and the raster reference (cpu preset, time-budgeted)
-$B/ctramp-train --config cpu --data data/dataset_107 --out runs/cpu --stage ctramp
-$B/ctramp-train --config cpu --data data/dataset_107 --out runs/cpu --stage vae_cl
-$B/ctramp-train --config cpu --data data/dataset_107 --out runs/cpu --stage vae_traj_raster
-$B/ctramp-train --config cpu --data data/dataset_107 --out runs/cpu_vae_1epoch --stage vae --epochs 1 --max-minutes 45
+# 4. the thesis's models on the same 306 environments: CTrAMP (cosine schedule, early stopping on
+#    val), then the baseline VAE, VAE+CL (frozen CTrAMP embedding) and the raster reference
+#    (time-budgeted, 14 min each; config/cpu.yaml)
+$B/ctramp-train --config cpu --data data/dataset --out runs/ctramp306 --stage ctramp
+$B/ctramp-train --config cpu --data data/dataset --out runs/ctramp306 --stage vae_cl
+$B/ctramp-train --config cpu --data data/dataset --out runs/ctramp306 --stage vae_traj_raster
+$B/ctramp-train --config cpu --data data/dataset --out runs/ctramp306 --stage vae
 rm -rf models/ctramp.json models/ctramp.safetensors models/vae models/vae_cl models/vae_traj_raster
-cp runs/cpu/models/ctramp.json runs/cpu/models/ctramp.safetensors models/
-cp -r runs/cpu/models/vae_cl runs/cpu/models/vae_traj_raster runs/cpu_vae_1epoch/models/vae models/
+cp runs/ctramp306/models/ctramp.json runs/ctramp306/models/ctramp.safetensors models/
+cp -r runs/ctramp306/models/vae runs/ctramp306/models/vae_cl runs/ctramp306/models/vae_traj_raster models/
 
 # 5. the 2D floor-plan baseline (ctramp_floorplan, models/baseline_2d/README.md)
 #    one 58-min run with obstacle-weighted BCE (config/cpu.yaml: obstacle_pos_weight 3.0)

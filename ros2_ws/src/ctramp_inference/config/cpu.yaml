@@ -1,7 +1,8 @@
 # cpu preset for 2 CPU cores. fill_residual (the default): 0.37-0.40 s/step at batch 32, 6,000
-# steps in 43.7 min on a quiet Intel Xeon (models/README.md). The thesis stages are time-budgeted:
-# CTrAMP ~1.0 s/step at batch 64, each VAE ensemble 0.8-1.2 s/step at batch 32 (bench_train_step.py)
-# -> 20 + 3 x 14 min. Every stage also stops at max_minutes (or --max-minutes), even mid-epoch.
+# steps in 43.7 min on a quiet Intel Xeon (models/README.md). CTrAMP: 0.73-0.91 s/step at batch 64,
+# early-stopped at step 3,000 in 47 min. The thesis VAE ensembles are time-budgeted: 0.8-1.2 s/step
+# at batch 32 (bench_train_step.py), 14 min each. Every stage also stops at max_minutes (or
+# --max-minutes), even mid-epoch.
 name: cpu
 map_cells: 128          # 256 data are 2x2-averaged (known cells only)
 size_m: 30.0
