@@ -120,7 +120,7 @@ class MappingNode(Node):
             return
         n = self.odom.drop_after(limit_s)
         self.trajectory.drop_after(limit_s)
-        self._drop("odom", f"{n} pose(s) taken before the clock ran are stamped more than "
+        self._drop("future odom", f"{n} pose(s) taken before the clock ran are stamped more than "
                    f"{self.cfg.max_stamp_ahead_s:g} s ahead of it now: forgotten")
 
     def _on_cloud(self, msg: PointCloud2) -> None:

@@ -165,3 +165,49 @@ def test_bad_parameter_exits_non_zero_naming_it(spawn) -> None:
     proc = spawn(["python", "-m", "ctramp_mapping.mapping_node", "--ros-args", "-p", "cells:=0"], name="bad_param")
     assert proc.wait(timeout=60) == 2
     assert "parameter cells is invalid" in proc.log_path.read_text()
+
+
+def test_pose_stamped_in_the_future_before_the_clock_runs_is_forgotten(ros_node, spawn) -> None:
+    """Before the first /clock an odometry stamp cannot be judged; a pose stamped 1e6 s would make
+    every true pose after it "out of order". Once the clock runs it is forgotten."""
+    from ctramp_msgs.msg import Trajectory
+    from nav_msgs.msg import Odometry
+    from rosgraph_msgs.msg import Clock
+
+    from ctramp_common import conversions as rc
+    from ctramp_common.qos import MAP_QOS
+
+    proc = spawn(["python", "-m", "ctramp_mapping.mapping_node", "--ros-args", "-r", "__ns:=/robot1",
+                  "-p", "use_sim_time:=true", "-p", "robot_id:=robot1", "-p", "size_m:=10.0", "-p", "cells:=100",
+                  "-p", "trajectory_rate_hz:=5.0"], name="mapping_future")
+    node = ros_node.node
+    got: list[Trajectory] = []
+    node.create_subscription(Trajectory, "/robot1/trajectory", got.append, MAP_QOS)
+    pub_odom = node.create_publisher(Odometry, "/robot1/odom", 10)
+    assert ros_node.wait_for_subscriber("/robot1/odom", 30.0), proc.log_path.read_text()
+    for _ in range(5):   # best effort: sent a few times (the repeats are refused as not newer)
+        pub_odom.publish(odom_msg(1.0e6, 2.0))   # no /clock yet: taken
+        ros_node.spin_until(lambda: False, 0.2)
+    pub_clock = node.create_publisher(Clock, "/clock", 10)
+    state = {"t": 10.0}
+
+    def tick() -> None:
+        state["t"] += 0.05
+        t = state["t"]
+        c = Clock()
+        c.clock = rc.s_to_stamp(t)
+        pub_clock.publish(c)
+        pub_odom.publish(odom_msg(t, 2.0 + 0.2 * (t - 10.0)))   # 0.2 m/s along x
+
+    timer = node.create_timer(0.05, tick)
+
+    def moved() -> bool:
+        if not got:
+            return False
+        stamps, xy = rc.trajectory_from_msg(got[-1])
+        return len(stamps) > 3 and xy[-1, 0] > 3.0 and stamps.max() < 1.0e5
+
+    assert ros_node.spin_until(moved, 30.0), proc.log_path.read_text()
+    timer.cancel()
+    log = proc.log_path.read_text()
+    assert "taken before the clock ran" in log and "forgotten" in log, log
