@@ -23,7 +23,8 @@ import os
 import sys
 from pathlib import Path
 
-from ctramp_stack.compose import COMPOSE_MODES, DEFAULT_COMPOSE  # plain Python, no rclpy
+from ctramp_common.constants import DEFAULT_EXECUTOR, EXECUTOR_ENV, EXECUTORS  # plain Python
+from ctramp_stack.compose import COMPOSE_MODES, DEFAULT_COMPOSE, DEFAULT_NICE  # plain Python, no rclpy
 from ctramp_sim.odom_noise_presets import ODOM_NOISE_PRESETS  # plain Python, no pybullet
 
 REPO_ROOT = Path(__file__).resolve().parent
@@ -66,6 +67,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--compose", choices=COMPOSE_MODES, default=DEFAULT_COMPOSE,
                    help="nodes per process: none = one process per node, robot = one process per robot "
                         f"(mapping, navigator, inference), all = every node in one (default {DEFAULT_COMPOSE})")
+    p.add_argument("--executor", choices=EXECUTORS, default=DEFAULT_EXECUTOR,
+                   help="rclpy executor of every node process: events = rclpy's EventsExecutor (C++), single = "
+                        f"its SingleThreadedExecutor (default {DEFAULT_EXECUTOR}; docs/performance.md)")
+    p.add_argument("--nice", type=int, default=DEFAULT_NICE,
+                   help="niceness of every node process except the simulator (the clock source) and the "
+                        f"recorder, 0..19 (default {DEFAULT_NICE}; 0 = all equal; docs/performance.md)")
     p.add_argument("--log-dir", type=Path, default=None,
                    help="also write each child's log here; runs (with their map checkpoints) live in "
                         "<log-dir>/<run>/ (default logs/)")
@@ -87,6 +94,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         p.error(f"--robots must be 1..6, got {args.robots}")
     if not 0.0 < args.coverage_goal <= 1.0:
         p.error(f"--coverage-goal must be in (0, 1], got {args.coverage_goal}")
+    if not 0 <= args.nice <= 19:
+        p.error(f"--nice must be 0..19, got {args.nice}")
     if args.comm_range <= 0:
         p.error(f"--comm-range must be > 0 m, got {args.comm_range}")
     if args.duration < 0:
@@ -112,6 +121,7 @@ def configure_environment() -> None:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     configure_environment()
+    os.environ[EXECUTOR_ENV] = args.executor  # every child's node_runtime reads it
     from ctramp_stack.supervisor import run  # noqa: E402  (after the environment is set)
 
     return run(args)

@@ -4,7 +4,7 @@
 For every --robots count and --compose mode: runs `python run_stack.py` (sim locked to real
 time) for --seconds after --warmup, and reports
 - the real-time factor (median of run_stack's status lines in the window);
-- each child's CPU share from /proc (1.0 = one core; 100 % = one core of os.cpu_count());
+- each child's CPU share from /proc, and run_stack's own (its status monitor is an rclpy node);
 - CPU seconds per simulated second (what the stack needs: below the core count, it can keep up);
 - prediction latency: wall time from a /robotN/peer_trajectories message reaching this process
   to the next /robotN/predicted_map (median over robots and updates);
@@ -139,6 +139,7 @@ def run_once(root: Path, robots: int, compose: str | None, seconds: float, warmu
     try:
         time.sleep(warmup)
         children = dict((n, int(p)) for n, p in re.findall(r"started (\S+) \(pid (\d+)\)", "".join(lines)))
+        children["run_stack"] = proc.pid   # the supervisor and its status monitor (an rclpy node) count too
         start = {n: cpu_seconds(p) for n, p in children.items()}
         n0, t0, probe.recording = len(lines), time.monotonic(), True
         time.sleep(seconds)

@@ -12,6 +12,12 @@ the same in every mode.
 
 A composed process is restartable only if every node in it is; when it exits, the supervisor
 says which nodes it held.
+
+Priorities (run_stack.py --nice N): the simulator publishes /clock, so every node's time waits on
+it, and the recorder must not fall behind; every other process runs at niceness N (default 5).
+On 2 cores shared by eight processes the sim then gets the CPU when its tick is due and the
+robots' work, which follows sim time, fills the rest (docs/performance.md, change 9). A composed
+process takes the lowest niceness of its nodes (``all`` holds the sim: niceness 0).
 """
 from __future__ import annotations
 
@@ -21,6 +27,7 @@ import sys
 
 COMPOSE_MODES = ("none", "robot", "all")
 DEFAULT_COMPOSE = "robot"
+DEFAULT_NICE = 5
 
 # node module -> (Node class, exceptions that mean a configuration error), as in each main()
 NODE_CLASSES: dict[str, tuple[str, tuple[str, ...]]] = {
@@ -76,6 +83,7 @@ def compose(specs: list, mode: str) -> list:
             result.append(dataclasses.replace(members[0], name=entry, argv=argv,
                                               restartable=all(m.restartable for m in members),
                                               order=max(m.order for m in members),
+                                              nice=min(m.nice for m in members),
                                               nodes=tuple(m.name for m in members)))
         else:
             result.append(entry)

@@ -4,15 +4,14 @@ and the team's coverage (cells any robot observed, after the explorer's gap clos
 ctramp_navigation.frontiers.explored_mask) with each robot's frontiers reached (task explore)."""
 from __future__ import annotations
 
-import time
-
 import json
+import time
 
 import numpy as np
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from ctramp_common.node_runtime import make_executor
 from ctramp_common.qos import STATUS_QOS
 from ctramp_msgs.msg import HeightMap
 from ctramp_navigation.frontiers import explored_mask
@@ -28,7 +27,7 @@ class StatusMonitor:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         self.node = rclpy.create_node("run_stack_status", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_executor(context=self.context)  # $CTRAMP_EXECUTOR, as the nodes
         self.executor.add_node(self.node)
         self.robots = [f"robot{k}" for k in range(1, num_robots + 1)]
         self.sim_time_s: float | None = None

@@ -15,6 +15,7 @@ Supervision policy (also in README.md):
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -24,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Optional
 
-from ctramp_stack.compose import DEFAULT_COMPOSE, compose
+from ctramp_stack.compose import DEFAULT_COMPOSE, DEFAULT_NICE, compose
 from ctramp_stack.runs import checkpoint_dir, prepare_run_dir
 
 CONFIG_ERROR_EXIT = 2
@@ -37,6 +38,7 @@ class ChildSpec:
     restartable: bool
     order: int = 0  # stop order: higher stops later
     nodes: tuple[str, ...] = ()  # the nodes a composed process holds (ctramp_stack.compose)
+    nice: int = 0  # niceness the process starts with (run_stack.py --nice)
 
     @property
     def label(self) -> str:
@@ -105,11 +107,17 @@ def odom_noise(args) -> dict[str, float]:
     return odom_noise_parameters(preset)
 
 
+def with_niceness(argv: list[str], nice: int) -> list[str]:
+    """argv run through coreutils ``nice`` (which execs it: same pid, signals reach it) when nice > 0."""
+    return ["nice", "-n", str(nice), *argv] if nice > 0 and shutil.which("nice") else argv
+
+
 def build_specs(args) -> list[ChildSpec]:
     py = sys.executable
     robots = [f"robot{k}" for k in range(1, args.robots + 1)]
     pf = args.params
     sim_time = not args.no_sim
+    nice = int(getattr(args, "nice", DEFAULT_NICE))  # every node process but the sim's (ctramp_stack.compose)
     specs: list[ChildSpec] = []
     if not args.no_sim:
         specs.append(ChildSpec("sim", [py, "-m", "ctramp_sim.sim_node", *ros_args(None, {
@@ -121,21 +129,21 @@ def build_specs(args) -> list[ChildSpec]:
         ckpt = {"checkpoint_dir": str(checkpoint_dir(run_dir))} if run_dir else {}   # mapping, navigator
         mapping = {**common, **ckpt}
         specs.append(ChildSpec(f"mapping.{rid}", [py, "-m", "ctramp_mapping.mapping_node",
-                                                  *ros_args(f"/{rid}", mapping, pf)], restartable=True))
+                                                  *ros_args(f"/{rid}", mapping, pf)], restartable=True, nice=nice))
         if not args.no_sim or getattr(args, "navigate", False):
             specs.append(ChildSpec(f"navigator.{rid}", [py, "-m", "ctramp_navigation.navigator_node", *ros_args(
                 f"/{rid}", {**common, **ckpt, "seed": args.seed * 10 + k, "task": getattr(args, "task", "patrol")}, pf)],
-                restartable=True))
+                restartable=True, nice=nice))
         if not args.no_inference:
             specs.append(ChildSpec(f"inference.{rid}", [py, "-m", "ctramp_inference.inference_node", *ros_args(
-                f"/{rid}", {**common, "model_dir": str(args.model_dir)}, pf)], restartable=True))
+                f"/{rid}", {**common, "model_dir": str(args.model_dir)}, pf)], restartable=True, nice=nice))
     specs.append(ChildSpec("relay", [py, "-m", "ctramp_relay.relay_node", *ros_args(None, {
         "use_sim_time": sim_time, "robot_ids": robots, "comm_range_m": float(args.comm_range)}, pf)],
-        restartable=True))  # rebuilds from the latched trajectory topics
+        restartable=True, nice=nice))  # rebuilds from the latched trajectory topics
     if getattr(args, "viewer", None) is not None:  # its own process in every --compose mode
         specs.append(ChildSpec("viewer", [py, "-m", "ctramp_viewer.cli", "--port", str(args.viewer),
                                           "--host", getattr(args, "viewer_host", "127.0.0.1"),
-                                          "--robots", str(args.robots)], restartable=True))
+                                          "--robots", str(args.robots)], restartable=True, nice=nice))
     if args.record is not None:
         specs.append(ChildSpec("recorder", [py, "-m", "ctramp_tools.recorder", "--all",
                                             "--output", str(args.record)], restartable=False, order=1))
@@ -158,7 +166,8 @@ class Supervisor:
             self.log_dir.mkdir(parents=True, exist_ok=True)
             child.log_file = open(self.log_dir / f"{child.spec.name}.log", "a", encoding="utf-8")
         child.proc = subprocess.Popen(
-            child.spec.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            with_niceness(child.spec.argv, child.spec.nice), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
             start_new_session=True, text=True, errors="replace", bufsize=1, env=os.environ.copy())
         child.started_at = time.monotonic()
         child.pump = threading.Thread(target=self._pump, args=(child,), daemon=True)

@@ -55,6 +55,8 @@ def test_every_node_publishes_in_each_compose_mode(mode, tmp_path, ros_node, tin
                                  and node.count_publishers("/robot1/peer_trajectories") > 0, timeout_s=90.0)
         log.flush()
         assert ok, f"{sorted(got)}\n" + (tmp_path / "stack.log").read_text()[-4000:]
+        pids = dict(re.findall(r"started (\S+) \(pid (\d+)\)", (tmp_path / "stack.log").read_text()))
+        nice = {name: os.getpriority(os.PRIO_PROCESS, int(pid)) for name, pid in pids.items()}
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGINT)
@@ -63,6 +65,8 @@ def test_every_node_publishes_in_each_compose_mode(mode, tmp_path, ros_node, tin
     text = (tmp_path / "stack.log").read_text()
     started = re.findall(r"started (\S+) \(pid \d+\)", text)
     assert started == PROCESSES[mode], text[-3000:]
+    base = os.getpriority(os.PRIO_PROCESS, 0)   # run_stack --nice 5 (default): all but the sim's process
+    assert nice == {n: base if n in ("sim", "stack") else min(base + 5, 19) for n in started}, nice
     assert code == 0, text[-3000:]   # the 5 s stop budget is test_run_stack's to check
     assert "Traceback" not in text, text[-3000:]
 

@@ -1,5 +1,6 @@
 """run_stack's supervisor with fake children (no ROS): restart policy, configuration errors,
 stop order and escalation; --odom-noise, --no-sim --navigate and per-method model files."""
+import os
 import signal
 import sys
 import time
@@ -164,3 +165,38 @@ def test_selected_method_needs_only_its_files(tmp_path):
     p.write_text("/**/inference:\n  ros__parameters:\n    method: vae\n")
     assert sup_mod.missing_models(models, p, 2) == []
     assert "fill_residual/network.safetensors" in sup_mod.missing_models(models, None, 2)
+
+
+def test_every_process_but_the_sim_and_recorder_runs_at_the_nice_level(tmp_path):
+    from ctramp_stack.compose import compose
+
+    args = run_stack.parse_args(["--robots", "2", "--record", str(tmp_path / "bag")])
+    nice = {s.name: s.nice for s in build_specs(args)}
+    assert nice.pop("sim") == 0 and nice.pop("recorder") == 0
+    assert set(nice.values()) == {5}, nice          # mapping, navigator, inference, relay
+    assert {s.name: s.nice for s in compose(build_specs(args), "robot")} == {
+        "sim": 0, "robot1": 5, "robot2": 5, "relay": 5, "recorder": 0}
+    assert {s.name: s.nice for s in compose(build_specs(args), "all")} == {"stack": 0, "recorder": 0}
+    off = run_stack.parse_args(["--nice", "0"])
+    assert {s.nice for s in build_specs(off)} == {0}
+    assert sup_mod.with_niceness(["python", "-m", "x"], 5) == ["nice", "-n", "5", "python", "-m", "x"]
+    assert sup_mod.with_niceness(["python", "-m", "x"], 0) == ["python", "-m", "x"]
+
+
+@pytest.mark.parametrize("argv, needle", [(["--nice", "20"], "--nice must be 0..19, got 20"),
+                                          (["--nice", "-1"], "--nice must be 0..19, got -1"),
+                                          (["--executor", "multi"], "invalid choice: 'multi'")])
+def test_bad_nice_or_executor_exits_2(argv, needle, capsys):
+    with pytest.raises(SystemExit) as exc:
+        run_stack.parse_args(argv)
+    assert exc.value.code == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_executor_choice_reaches_every_child(monkeypatch):
+    seen = {}
+    monkeypatch.setattr(sup_mod, "run", lambda args: seen.setdefault("env", os.environ.get("CTRAMP_EXECUTOR")) and 0)
+    monkeypatch.setenv("CTRAMP_EXECUTOR", "events")   # restored after the test: main() sets it
+    run_stack.main(["--executor", "single"])
+    assert seen["env"] == "single"          # the supervisor hands os.environ to every child
+    assert run_stack.parse_args([]).executor == "events"

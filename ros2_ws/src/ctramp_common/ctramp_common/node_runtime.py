@@ -6,14 +6,20 @@ traceback at Ctrl-C. Here SIGINT/SIGTERM only set a flag, the executor spins in 
 and the node's optional ``on_shutdown()`` runs while the context is still valid (the
 navigator sends its final zero cmd_vel there).
 
+The executor is rclpy's EventsExecutor (rclpy.experimental, C++; Jazzy backport) unless the
+environment sets ``CTRAMP_EXECUTOR=single`` (rclpy's SingleThreadedExecutor). The Python executor
+rebuilds its wait set and walks every waitable on each spin; on 2 cores with six robots that
+overhead was a third of the stack's CPU (docs/performance.md, change 9).
+
 Exit codes: 0 clean stop, 2 configuration error at start-up (bad parameter, missing or
-corrupt model file) — run_stack.py never restarts a node that exits with 2; 1 a callback raised.
+corrupt model file, unknown CTRAMP_EXECUTOR) — run_stack.py never restarts a node that exits with 2; 1 a callback raised.
 
 ``run_nodes`` spins several nodes in one process on one executor (ctramp_common.container,
 run_stack.py --compose); ``run_node`` is the one-node case every node's ``main()`` uses.
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -26,6 +32,8 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+
+from ctramp_common.constants import DEFAULT_EXECUTOR, EXECUTOR_ENV, EXECUTORS
 
 CONFIG_ERROR_EXIT = 2
 
@@ -55,6 +63,11 @@ def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_n
     process stops (every node's on_shutdown runs) so that the supervisor restarts it as a whole.
     """
     process_name = process_name or (entries[0].name if len(entries) == 1 else "container")
+    kind = os.environ.get(EXECUTOR_ENV, "") or DEFAULT_EXECUTOR
+    if kind not in EXECUTORS:
+        print(f"[{process_name}] error: {EXECUTOR_ENV}={kind!r} is not an executor; choose one of "
+              f"{', '.join(EXECUTORS)}", file=sys.stderr, flush=True)
+        return CONFIG_ERROR_EXIT
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
 
@@ -75,7 +88,7 @@ def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_n
             return CONFIG_ERROR_EXIT
     if share_clock:
         share_clock_subscription([node for _, node in nodes])
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     for _, node in nodes:
         executor.add_node(node)
     code = 0
@@ -105,6 +118,17 @@ def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_n
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def make_executor(kind: str | None = None, context: rclpy.Context | None = None):
+    """An executor of the given kind (one of EXECUTORS; None: $CTRAMP_EXECUTOR, else the default)."""
+    kind = kind or os.environ.get(EXECUTOR_ENV, "") or DEFAULT_EXECUTOR
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if kind == "single":
+        return SingleThreadedExecutor(context=context)
+    raise ValueError(f"unknown executor {kind!r}; choose one of {', '.join(EXECUTORS)}")
 
 
 def share_clock_subscription(nodes: list[Node]) -> int:

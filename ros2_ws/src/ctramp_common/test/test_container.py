@@ -20,8 +20,10 @@ HERE = Path(__file__).resolve().parent
 TALKER = "container_test_nodes:TalkerNode"
 
 
-def _container(spec: list[dict], name: str = "pair") -> subprocess.Popen:
+def _container(spec: list[dict], name: str = "pair", executor: str | None = None) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]))
+    if executor is not None:
+        env["CTRAMP_EXECUTOR"] = executor
     return subprocess.Popen([sys.executable, "-m", "ctramp_common.container", "--name", name,
                              "--spec", json.dumps(spec)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, env=env, start_new_session=True)
@@ -50,10 +52,12 @@ def test_spec_errors_name_the_item() -> None:
 
 
 @pytest.mark.ros
-def test_two_nodes_with_own_namespace_and_parameters_stop_cleanly() -> None:
+@pytest.mark.parametrize("executor", ["events", "single"])
+def test_two_nodes_with_own_namespace_and_parameters_stop_cleanly(executor) -> None:
     proc = _container([
         {"name": "talker.robot1", "factory": TALKER, "args": ["--ros-args", "-r", "__ns:=/robot1", "-p", "greeting:=hi"]},
-        {"name": "talker.robot2", "factory": TALKER, "args": ["--ros-args", "-r", "__ns:=/robot2"]}])
+        {"name": "talker.robot2", "factory": TALKER, "args": ["--ros-args", "-r", "__ns:=/robot2"]}],
+        executor=executor)
     try:
         out = _read_until(proc, ["up /robot1/talker greeting=hi", "up /robot2/talker greeting=hello"])
         assert "up /robot1/talker greeting=hi" in out and "up /robot2/talker greeting=hello" in out, out
@@ -93,9 +97,11 @@ def test_nodes_of_a_process_share_one_clock_subscription(ros_node) -> None:
 
 
 @pytest.mark.ros
-def test_raising_callback_is_reported_by_node_name_and_stops_the_process() -> None:
+@pytest.mark.parametrize("executor", ["events", "single"])
+def test_raising_callback_is_reported_by_node_name_and_stops_the_process(executor) -> None:
     proc = _container([{"name": "talker.robot1", "factory": TALKER},
-                       {"name": "faulty.robot1", "factory": "container_test_nodes:FaultyNode"}], name="robot1")
+                       {"name": "faulty.robot1", "factory": "container_test_nodes:FaultyNode"}], name="robot1",
+                      executor=executor)
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 1, out
     assert ("error: node faulty.robot1 in robot1 (stopping its nodes: talker.robot1, faulty.robot1) "
@@ -110,6 +116,13 @@ def test_configuration_error_exits_2_naming_the_node() -> None:
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2, out
     assert "[broken.robot1] error: invalid parameter 'rate_hz'" in out, out
+
+
+def test_unknown_executor_exits_2_naming_the_choices() -> None:
+    proc = _container([{"name": "talker.robot1", "factory": TALKER}], executor="multi")
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2, out
+    assert "CTRAMP_EXECUTOR='multi' is not an executor; choose one of events, single" in out, out
 
 
 def test_bad_spec_exits_2() -> None:

@@ -34,6 +34,9 @@ PARAMETERS: dict[str, tuple[object, str]] = {
                                     "less CPU than pybullet), heightfield (numpy, per ray) or pybullet (rayTestBatch on "
                                     "the mesh; the only one that sees other robots' wheels, the others see their "
                                     "chassis box); docs/performance.md"),
+    "lidar_stagger": (True, "spread the robots' scans over the LiDAR period (robot k of N starts k/N of a period "
+                            "later, rounded to an odometry tick) instead of casting every robot's scan in one tick; "
+                            "each robot still scans at lidar_rate_hz; evens the sim's load (docs/performance.md)"),
     "physics_hz": (240.0, "physics step rate [Hz]"),
     "physics_substeps": (1, "Bullet sub-steps per physics step"),
     "real_time_factor": (1.0, "target sim/wall speed; 0 = as fast as possible"),
@@ -132,3 +135,12 @@ def lidar_config_from_parameters(p: dict) -> LidarConfig:
                        horizontal_steps=p["lidar_horizontal_steps"], rate_hz=p["lidar_rate_hz"],
                        max_range_m=p["lidar_range_m"], range_noise_sigma_m=p["lidar_noise_sigma_m"],
                        num_threads=p["lidar_threads"], seed=int(p["seed"]))
+
+
+def scan_phase_s(k: int, num_robots: int, period_s: float, tick_s: float, stagger: bool) -> float:
+    """Sim time of robot k's first scan: 0, or with stagger k/num_robots of a LiDAR period rounded down
+    to a whole tick (6 robots, 5 ticks per period: 0, 0, 1, 2, 3, 4 ticks), so no tick casts them all."""
+    if not stagger or num_robots <= 1:
+        return 0.0
+    ticks_per_period = max(1, int(round(period_s / tick_s)))
+    return (k * ticks_per_period // num_robots) * tick_s

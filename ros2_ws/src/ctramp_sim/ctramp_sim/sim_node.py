@@ -39,8 +39,10 @@ from ctramp_msgs.msg import HeightMap
 from ctramp_sim.jackal import JackalSpec
 from ctramp_sim.odometry import OdometryNoise
 from ctramp_sim.sim_config import (PARAMETERS, ParameterError, check_run_parameters, lidar_config_from_parameters,
-                                   odometry_noise_config, start_poses_from_parameters, terrain_from_parameters)
+                                   odometry_noise_config, scan_phase_s, start_poses_from_parameters,
+                                   terrain_from_parameters)
 from ctramp_sim.world import SimWorld
+
 
 @dataclass
 class _RobotIo:
@@ -49,6 +51,7 @@ class _RobotIo:
     points_pub: object
     pose_pub: object
     noise: OdometryNoise
+    next_scan_s: float = 0.0
     last_cmd_s: float = 0.0
     stopped: bool = True
 
@@ -71,7 +74,6 @@ class SimNode(Node):
         self.cmd_timeout_s = float(p["cmd_vel_timeout_s"])
         self.bad_cmd_count = 0
         self._next_tick_s = 0.0
-        self._next_scan_s = 0.0
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
         self.truth_pub = self.create_publisher(HeightMap, "/world/ground_truth", MAP_QOS)
         self.robots: list[_RobotIo] = []
@@ -82,7 +84,9 @@ class SimNode(Node):
                 self.create_publisher(Odometry, f"/{name}/odom", ODOM_QOS),
                 self.create_publisher(PointCloud2, f"/{name}/points", SENSOR_QOS),
                 self.create_publisher(PoseStamped, f"/{name}/lidar_pose", SENSOR_QOS),
-                OdometryNoise(odometry_noise_config(p, k))))
+                OdometryNoise(odometry_noise_config(p, k)),
+                next_scan_s=scan_phase_s(k, self.world.num_robots, self.lidar_cfg.period_s, self.tick_s,
+                                         bool(p["lidar_stagger"]))))
             self.create_subscription(Twist, f"/{name}/cmd_vel", lambda msg, k=k: self._on_cmd_vel(k, msg), 10)
         self.truth_pub.publish(conv.heightmap_to_msg(self.terrain.heights, self.terrain.resolution_m, 0.0))
         rtf = float(p["real_time_factor"])
@@ -111,7 +115,10 @@ class SimNode(Node):
         self.robots[k].last_cmd_s = self.world.sim_time_s
         self.robots[k].stopped = False
 
-    MAX_CATCH_UP_TICKS = 5
+    # How far the sim may run behind the wall clock and still catch up (25 ticks = 0.5 s at 50 Hz).
+    # On 2 cores shared with 6 robots' processes the sim is often descheduled for more than 5 ticks
+    # (a scan tick alone takes longer than one tick); re-anchoring that early lost the time for good.
+    MAX_CATCH_UP_TICKS = 25
 
     def _tick(self) -> None:
         """Locked to real time, step as many ticks as the wall clock asks for (a late timer or a
@@ -145,13 +152,15 @@ class SimNode(Node):
             io.odom_pub.publish(conv.odometry_msg(
                 odom.pose.position, odom.pose.quaternion_xyzw, odom.twist.linear_body, odom.twist.angular_body,
                 frame_id="map", child_frame_id=f"{io.name}/base_link", stamp_s=now))
-        if now >= self._next_scan_s - 1e-9:
-            self._next_scan_s += self.lidar_cfg.period_s
-            for io, scan in zip(self.robots, self.world.scan_all()):
-                io.points_pub.publish(conv.xyz_to_pointcloud2(scan.points_sensor, frame_id=f"{io.name}/lidar",
-                                                               stamp_s=now))
-                io.pose_pub.publish(conv.pose_stamped_msg(scan.sensor_position, rotation_to_quat(scan.sensor_rotation),
-                                                          frame_id="map", stamp_s=now))
+        for k, io in enumerate(self.robots):
+            if now < io.next_scan_s - 1e-9:
+                continue
+            io.next_scan_s += self.lidar_cfg.period_s
+            scan = self.world.scan(k)
+            io.points_pub.publish(conv.xyz_to_pointcloud2(scan.points_sensor, frame_id=f"{io.name}/lidar",
+                                                           stamp_s=now))
+            io.pose_pub.publish(conv.pose_stamped_msg(scan.sensor_position, rotation_to_quat(scan.sensor_rotation),
+                                                      frame_id="map", stamp_s=now))
 
     def destroy_node(self) -> None:
         self.world.close()

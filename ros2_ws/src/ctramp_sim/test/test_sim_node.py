@@ -48,6 +48,15 @@ def test_publishes_all_topics_and_obeys_cmd_vel(ros_node, spawn):
     assert odom.header.frame_id == "map" and odom.child_frame_id == "robot1/base_link"
     assert got["/robot1/lidar_pose"][-1].header.frame_id == "map"
     assert got["/clock"][-1].clock.sec >= 0
+    assert ros_node.spin_until(lambda: all(len(got[f"/{r}/points"]) >= 5 for r in ("robot1", "robot2")),
+                               timeout_s=30.0)
+    # lidar_stagger (default): each robot scans at 10 Hz; robot2 of 2 starts 2 of the 5 ticks later
+    stamps = {r: [t for m in got[f"/{r}/points"] if (t := m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec) > 0.03]
+              for r in ("robot1", "robot2")}   # the first tick (0.021 s) scans the robots that start at 0
+    for r, offset_s in (("robot1", 0.0), ("robot2", 0.04)):
+        periods = (np.array(stamps[r]) - offset_s) / 0.1   # whole periods after the robot's phase
+        assert np.allclose(periods, np.round(periods), atol=0.05), (r, stamps[r])   # stamps: physics steps (1/240 s)
+        assert (np.diff(np.round(periods)) >= 1).all(), (r, stamps[r])   # best effort may drop one, never doubles
 
     assert ros_node.wait_for_subscriber("/robot1/cmd_vel")
     bad = Twist()

@@ -123,3 +123,13 @@ def test_api_contract():
         np.testing.assert_allclose(position, odom.pose.position + rotation @ np.array(JackalSpec().lidar_offset_m))
     with pytest.raises(ValueError):
         SimWorld(Terrain.flat(), [(1.0, 1.0, 0.0)] * 7)
+
+
+def test_scan_phases_spread_the_robots_over_the_lidar_period() -> None:
+    from ctramp_sim.sim_config import scan_phase_s
+
+    tick = 0.02   # 50 Hz odometry, 10 Hz LiDAR: 5 ticks per period
+    assert [round(scan_phase_s(k, 6, 0.1, tick, True) / tick) for k in range(6)] == [0, 0, 1, 2, 3, 4]
+    assert [round(scan_phase_s(k, 2, 0.1, tick, True) / tick) for k in range(2)] == [0, 2]
+    assert scan_phase_s(0, 1, 0.1, tick, True) == 0.0
+    assert all(scan_phase_s(k, 6, 0.1, tick, False) == 0.0 for k in range(6))
