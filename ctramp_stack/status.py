@@ -13,8 +13,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ctramp_common.node_runtime import make_executor
 from ctramp_common.qos import STATUS_QOS
-from ctramp_msgs.msg import HeightMap
 from ctramp_navigation.frontiers import explored_mask
+from nav_msgs.msg import OccupancyGrid
 from std_msgs.msg import String
 from rosgraph_msgs.msg import Clock
 
@@ -41,10 +41,12 @@ class StatusMonitor:
         self.goal_status: dict[str, dict] = {}
         if use_sim_time:
             self.node.create_subscription(Clock, "/clock", self._on_clock, 10)
+        # The int8 OccupancyGrids (-1 = unknown), not the HeightMaps: the same known cells in 1/12 of
+        # the bytes (elevation_map carries three float32 layers), deserialized 2x per second per robot.
         for r in self.robots:
-            self.node.create_subscription(HeightMap, f"/{r}/elevation_map",
+            self.node.create_subscription(OccupancyGrid, f"/{r}/map",
                                           lambda m, r=r: self._on_map(r, m), LATCHED)
-            self.node.create_subscription(HeightMap, f"/{r}/predicted_heightmap",
+            self.node.create_subscription(OccupancyGrid, f"/{r}/predicted_map",
                                           lambda m, r=r: self._on_prediction(r, m), LATCHED)
             self.node.create_subscription(String, f"/{r}/goal_status",
                                           lambda m, r=r: self._on_goal_status(r, m), STATUS_QOS)
@@ -56,13 +58,14 @@ class StatusMonitor:
             self.clock_samples.append((now, self.sim_time_s))
             self.clock_samples = self.clock_samples[-40:]
 
-    def _on_map(self, robot: str, msg: HeightMap) -> None:
-        data = np.frombuffer(msg.data, dtype=np.float32) if len(msg.data) else np.zeros(0, np.float32)
-        self.known[robot] = int(np.count_nonzero(~np.isnan(data)))
-        self.total[robot] = int(msg.width * msg.height)
-        if data.size == msg.width * msg.height:
-            self.known_masks[robot] = ~np.isnan(data).reshape(msg.height, msg.width)
-            self.resolution_m = float(msg.resolution)
+    def _on_map(self, robot: str, msg: OccupancyGrid) -> None:
+        known = np.frombuffer(msg.data, dtype=np.int8) >= 0
+        width, height = msg.info.width, msg.info.height
+        self.known[robot] = int(np.count_nonzero(known))
+        self.total[robot] = int(width * height)
+        if known.size == width * height:
+            self.known_masks[robot] = known.reshape(height, width)
+            self.resolution_m = float(msg.info.resolution)
 
     def _on_goal_status(self, robot: str, msg: String) -> None:
         try:
@@ -88,10 +91,9 @@ class StatusMonitor:
                 f" (team coverage {100 * cov:.1f}%)" if cov is not None else "")
         return ""
 
-    def _on_prediction(self, robot: str, msg: HeightMap) -> None:
-        data = np.frombuffer(msg.data, dtype=np.float32)
-        n_pred = int(np.count_nonzero(~np.isnan(data)))
-        total = max(int(msg.width * msg.height), 1)
+    def _on_prediction(self, robot: str, msg: OccupancyGrid) -> None:
+        n_pred = int(np.count_nonzero(np.frombuffer(msg.data, dtype=np.int8) >= 0))
+        total = max(int(msg.info.width * msg.info.height), 1)
         self.predictions[robot] += 1
         self.info_gain[robot] = (n_pred - self.known.get(robot, 0)) / total
 

@@ -10,9 +10,10 @@ pytestmark = pytest.mark.ros
 
 def test_status_line_figures_match_the_maps(ros_node):
     from builtin_interfaces.msg import Time
-    from ctramp_common.conversions import heightmap_to_msg
+    from ctramp_common.conversions import occupancy_grid_msg
     from ctramp_common.qos import MAP_QOS
-    from ctramp_msgs.msg import HeightMap
+    from ctramp_mapping.layers import height_occupancy
+    from nav_msgs.msg import OccupancyGrid
     from rosgraph_msgs.msg import Clock
 
     from ctramp_stack.status import StatusMonitor
@@ -20,8 +21,8 @@ def test_status_line_figures_match_the_maps(ros_node):
     monitor = StatusMonitor(2, use_sim_time=True)
     try:
         node = ros_node.node
-        own = node.create_publisher(HeightMap, "/robot1/elevation_map", MAP_QOS)
-        pred = node.create_publisher(HeightMap, "/robot1/predicted_heightmap", MAP_QOS)
+        own = node.create_publisher(OccupancyGrid, "/robot1/map", MAP_QOS)
+        pred = node.create_publisher(OccupancyGrid, "/robot1/predicted_map", MAP_QOS)
         clock = node.create_publisher(Clock, "/clock", 10)
         observed = np.full((40, 50), np.nan, np.float32)
         observed[:10, :] = 0.1                             # 500 of 2000 cells known: 25.0 %
@@ -34,9 +35,9 @@ def test_status_line_figures_match_the_maps(ros_node):
                     and clock.get_subscription_count() > 0)
 
         assert ros_node.spin_until(matched, 30.0)
-        own.publish(heightmap_to_msg(observed, 0.6, 1.0))
+        own.publish(occupancy_grid_msg(height_occupancy(observed), 0.6, 1.0))
         assert ros_node.spin_until(lambda: (monitor.spin_some(0.05), "robot1" in monitor.known)[1], 20.0)
-        pred.publish(heightmap_to_msg(predicted, 0.6, 1.0))
+        pred.publish(occupancy_grid_msg(height_occupancy(predicted), 0.6, 1.0))
         for k in range(1, 4):
             clock.publish(Clock(clock=Time(sec=10 * k)))
         assert ros_node.spin_until(lambda: (monitor.spin_some(0.05), monitor.predictions["robot1"] == 1

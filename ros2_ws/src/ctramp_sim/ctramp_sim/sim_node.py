@@ -73,6 +73,7 @@ class SimNode(Node):
         self.tick_s = 1.0 / p["odom_rate_hz"]
         self.cmd_timeout_s = float(p["cmd_vel_timeout_s"])
         self.bad_cmd_count = 0
+        self.lost_sim_s = 0.0   # sim time given up to stay locked to the wall clock (see _tick)
         self._next_tick_s = 0.0
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
         self.truth_pub = self.create_publisher(HeightMap, "/world/ground_truth", MAP_QOS)
@@ -136,6 +137,12 @@ class SimNode(Node):
             self._step_one_tick()
             n += 1
         if n == self.MAX_CATCH_UP_TICKS:
+            behind_s = (time.monotonic() - self._wall0) * self.rtf - self._next_tick_s
+            if behind_s > self.tick_s:
+                self.lost_sim_s += behind_s
+                self.get_logger().warning(
+                    f"cannot keep real_time_factor {self.rtf:g}: {behind_s:.2f} s of sim time given up "
+                    f"({self.lost_sim_s:.1f} s so far); the machine is too busy (or still starting the other nodes)", throttle_duration_sec=10.0)
             self._wall0 = time.monotonic() - self._next_tick_s / self.rtf
 
     def _step_one_tick(self) -> None:
