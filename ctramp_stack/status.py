@@ -22,6 +22,11 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+def _known_cells(msg: OccupancyGrid) -> np.ndarray:
+    """Flat bool mask of the grid's cells that hold a value (-1 = unknown)."""
+    return np.frombuffer(msg.data, dtype=np.int8) >= 0
+
+
 class StatusMonitor:
     def __init__(self, num_robots: int, use_sim_time: bool = True) -> None:
         self.context = rclpy.Context()
@@ -59,7 +64,7 @@ class StatusMonitor:
             self.clock_samples = self.clock_samples[-40:]
 
     def _on_map(self, robot: str, msg: OccupancyGrid) -> None:
-        known = np.frombuffer(msg.data, dtype=np.int8) >= 0
+        known = _known_cells(msg)
         width, height = msg.info.width, msg.info.height
         self.known[robot] = int(np.count_nonzero(known))
         self.total[robot] = int(width * height)
@@ -92,7 +97,7 @@ class StatusMonitor:
         return ""
 
     def _on_prediction(self, robot: str, msg: OccupancyGrid) -> None:
-        n_pred = int(np.count_nonzero(np.frombuffer(msg.data, dtype=np.int8) >= 0))
+        n_pred = int(np.count_nonzero(_known_cells(msg)))
         total = max(int(msg.info.width * msg.info.height), 1)
         self.predictions[robot] += 1
         self.info_gain[robot] = (n_pred - self.known.get(robot, 0)) / total

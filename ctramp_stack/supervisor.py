@@ -14,6 +14,7 @@ Supervision policy (also in README.md):
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import signal
@@ -117,7 +118,6 @@ def build_specs(args) -> list[ChildSpec]:
     robots = [f"robot{k}" for k in range(1, args.robots + 1)]
     pf = args.params
     sim_time = not args.no_sim
-    nice = int(getattr(args, "nice", DEFAULT_NICE))  # every node process but the sim's (ctramp_stack.compose)
     specs: list[ChildSpec] = []
     if not args.no_sim:
         specs.append(ChildSpec("sim", [py, "-m", "ctramp_sim.sim_node", *ros_args(None, {
@@ -129,25 +129,27 @@ def build_specs(args) -> list[ChildSpec]:
         ckpt = {"checkpoint_dir": str(checkpoint_dir(run_dir))} if run_dir else {}   # mapping, navigator
         mapping = {**common, **ckpt}
         specs.append(ChildSpec(f"mapping.{rid}", [py, "-m", "ctramp_mapping.mapping_node",
-                                                  *ros_args(f"/{rid}", mapping, pf)], restartable=True, nice=nice))
+                                                  *ros_args(f"/{rid}", mapping, pf)], restartable=True))
         if not args.no_sim or getattr(args, "navigate", False):
             specs.append(ChildSpec(f"navigator.{rid}", [py, "-m", "ctramp_navigation.navigator_node", *ros_args(
                 f"/{rid}", {**common, **ckpt, "seed": args.seed * 10 + k, "task": getattr(args, "task", "patrol")}, pf)],
-                restartable=True, nice=nice))
+                restartable=True))
         if not args.no_inference:
             specs.append(ChildSpec(f"inference.{rid}", [py, "-m", "ctramp_inference.inference_node", *ros_args(
-                f"/{rid}", {**common, "model_dir": str(args.model_dir)}, pf)], restartable=True, nice=nice))
+                f"/{rid}", {**common, "model_dir": str(args.model_dir)}, pf)], restartable=True))
     specs.append(ChildSpec("relay", [py, "-m", "ctramp_relay.relay_node", *ros_args(None, {
         "use_sim_time": sim_time, "robot_ids": robots, "comm_range_m": float(args.comm_range)}, pf)],
-        restartable=True, nice=nice))  # rebuilds from the latched trajectory topics
+        restartable=True))  # rebuilds from the latched trajectory topics
     if getattr(args, "viewer", None) is not None:  # its own process in every --compose mode
         specs.append(ChildSpec("viewer", [py, "-m", "ctramp_viewer.cli", "--port", str(args.viewer),
                                           "--host", getattr(args, "viewer_host", "127.0.0.1"),
-                                          "--robots", str(args.robots)], restartable=True, nice=nice))
+                                          "--robots", str(args.robots)], restartable=True))
     if args.record is not None:
         specs.append(ChildSpec("recorder", [py, "-m", "ctramp_tools.recorder", "--all",
                                             "--output", str(args.record)], restartable=False, order=1))
-    return specs
+    # Priorities (ctramp_stack.compose): every process but the /clock source and the recorder
+    nice = int(getattr(args, "nice", DEFAULT_NICE))
+    return [s if s.name in ("sim", "recorder") else dataclasses.replace(s, nice=nice) for s in specs]
 
 
 class Supervisor:

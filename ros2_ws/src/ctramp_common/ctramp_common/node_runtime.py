@@ -63,10 +63,10 @@ def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_n
     process stops (every node's on_shutdown runs) so that the supervisor restarts it as a whole.
     """
     process_name = process_name or (entries[0].name if len(entries) == 1 else "container")
-    kind = os.environ.get(EXECUTOR_ENV, "") or DEFAULT_EXECUTOR
-    if kind not in EXECUTORS:
-        print(f"[{process_name}] error: {EXECUTOR_ENV}={kind!r} is not an executor; choose one of "
-              f"{', '.join(EXECUTORS)}", file=sys.stderr, flush=True)
+    try:
+        kind = executor_kind()
+    except ValueError as exc:
+        print(f"[{process_name}] error: {exc}", file=sys.stderr, flush=True)
         return CONFIG_ERROR_EXIT
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
@@ -88,7 +88,7 @@ def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_n
             return CONFIG_ERROR_EXIT
     if share_clock:
         share_clock_subscription([node for _, node in nodes])
-    executor = make_executor()
+    executor = make_executor(kind)
     for _, node in nodes:
         executor.add_node(node)
     code = 0
@@ -120,9 +120,17 @@ def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_n
     return code
 
 
+def executor_kind() -> str:
+    """$CTRAMP_EXECUTOR, or the default when unset; ValueError naming the choices otherwise."""
+    kind = os.environ.get(EXECUTOR_ENV, "") or DEFAULT_EXECUTOR
+    if kind not in EXECUTORS:
+        raise ValueError(f"{EXECUTOR_ENV}={kind!r} is not an executor; choose one of {', '.join(EXECUTORS)}")
+    return kind
+
+
 def make_executor(kind: str | None = None, context: rclpy.Context | None = None):
-    """An executor of the given kind (one of EXECUTORS; None: $CTRAMP_EXECUTOR, else the default)."""
-    kind = kind or os.environ.get(EXECUTOR_ENV, "") or DEFAULT_EXECUTOR
+    """An executor of the given kind (one of EXECUTORS; None: executor_kind())."""
+    kind = kind or executor_kind()
     if kind == "events":
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(context=context)

@@ -142,7 +142,8 @@ class SimNode(Node):
                 self.lost_sim_s += behind_s
                 self.get_logger().warning(
                     f"cannot keep real_time_factor {self.rtf:g}: {behind_s:.2f} s of sim time given up "
-                    f"({self.lost_sim_s:.1f} s so far); the machine is too busy (or still starting the other nodes)", throttle_duration_sec=10.0)
+                    f"({self.lost_sim_s:.1f} s so far); the machine is too busy (or still starting the other "
+                    "nodes)", throttle_duration_sec=10.0)
             self._wall0 = time.monotonic() - self._next_tick_s / self.rtf
 
     def _step_one_tick(self) -> None:
