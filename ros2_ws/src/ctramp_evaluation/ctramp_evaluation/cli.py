@@ -25,6 +25,7 @@ from ctramp_evaluation.goal_reaching import GoalConfig, run_goal_env
 from ctramp_evaluation.nav_sim import SimSettings
 from ctramp_evaluation.team_exploration import ExploreConfig, run_explore
 from ctramp_evaluation.variants import EXPLORE_VARIANTS, GOAL_VARIANTS
+from ctramp_navigation.navigator_params import task_unknown_cost
 
 FIRST_TEST_SEED = 1_000_000
 
@@ -44,8 +45,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--goal-timeout", type=float, default=GoalConfig.goal_timeout_s, help="[s] sim time per goal")
     p.add_argument("--explore-seconds", type=float, default=ExploreConfig.time_limit_s, help="[s] sim time limit")
     p.add_argument("--coverage-goal", type=float, default=ExploreConfig.coverage_goal)
-    p.add_argument("--unknown-cost", type=float, default=SimSettings.unknown_cost,
-                   help="the navigator's unknown_cost in every variant (0 = optimistic planning)")
+    p.add_argument("--unknown-cost", type=float, default=-1.0,
+                   help="the navigator's unknown_cost in every variant (0 = optimistic planning); < 0 = the "
+                        "live navigator's task default (TASK_UNKNOWN_COST: waypoints for goals, explore)")
     p.add_argument("--report-only", action="store_true")
     a = p.parse_args(argv)
     if a.seed0 < FIRST_TEST_SEED:
@@ -81,13 +83,15 @@ def _run_unit(args: tuple) -> tuple[str, list[dict], float, str]:
         if kind == "goals":
             variants = GOAL_VARIANTS if setting == "default" else tuple(
                 v for v in GOAL_VARIANTS if v in a.dense_variants.split(","))
-            cfg = GoalConfig(settings=SimSettings(obstacle_density=density, unknown_cost=a.unknown_cost),
+            cfg = GoalConfig(settings=SimSettings(obstacle_density=density,
+                                                  unknown_cost=task_unknown_cost("waypoints", a.unknown_cost)),
                              goal_timeout_s=a.goal_timeout,
                              model_dir=a.model_dir, variants=variants)
             rows = run_goal_env(seed, cfg)
         else:
             cfg = ExploreConfig(time_limit_s=a.explore_seconds, coverage_goal=a.coverage_goal, model_dir=a.model_dir)
-            cfg = replace(cfg, settings=replace(cfg.settings, obstacle_density=density, unknown_cost=a.unknown_cost))
+            cfg = replace(cfg, settings=replace(cfg.settings, obstacle_density=density,
+                                                unknown_cost=task_unknown_cost("explore", a.unknown_cost)))
             rows = [run_explore(seed, variant, cfg)]
         for r in rows:
             r["setting"] = setting

@@ -39,7 +39,7 @@ class GoalConfig:
     goal_min_dist_m: float = 6.0
     goal_min_separation_m: float = 4.0
     goal_min_clearance_m: float = 0.6
-    goal_timeout_s: float = 40.0
+    goal_timeout_s: float = 90.0      # own-map robots need 52-65 s (median): 40 s censored own's median
     variants: tuple[str, ...] = GOAL_VARIANTS
     model_dir: str = "models"
 
@@ -161,7 +161,7 @@ def run_goal(seed: int, variant: str, goal: dict, start: tuple[float, float, flo
     success = outcome == "reached"
     return {"experiment": "goals", "seed": seed, "density": s.obstacle_density, "variant": variant,
             "goal_xy": list(goal["xy"]), "crossing_cells": goal["crossing_cells"],
-            "straight_m": goal["straight_m"], "success": success, "outcome": outcome,
+            "straight_m": goal["straight_m"], "success": success, "outcome": outcome, "unknown_cost": s.unknown_cost,
             "time_s": round(t_end, 2) if success else None,
             "time_censored_s": round(t_end if success else cfg.goal_timeout_s, 2),
             "path_m": round(robot.distance_m, 3), "replans": st["plans"], "recoveries": st["recoveries"],

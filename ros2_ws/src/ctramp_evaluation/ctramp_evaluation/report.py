@@ -59,6 +59,12 @@ def _paired(rows: list[dict], variants, key: str) -> dict[str, dict[int, float]]
     return {v: {s: d[s] for s in sorted(common)} for v, d in by.items()}
 
 
+def _unknown_cost(rows: list[dict]) -> str:
+    """The navigator's unknown_cost of these rows ('not recorded' for rows from before it was)."""
+    costs = sorted({r.get("unknown_cost") for r in rows}, key=lambda c: -1.0 if c is None else c)
+    return ", ".join("not recorded" if c is None else f"{c:g}" for c in costs) or "?"
+
+
 def goal_section(rows: list[dict], setting: str, timeout_s: float) -> tuple[list[str], dict]:
     rows = [r for r in rows if r["experiment"] == "goals" and r["setting"] == setting]
     variants = [v for v in GOAL_VARIANTS if any(r["variant"] == v for r in rows)]
@@ -68,7 +74,8 @@ def goal_section(rows: list[dict], setting: str, timeout_s: float) -> tuple[list
     seeds = sorted(t["own"])
     lines = [f"### Goal reaching, {setting} obstacle density "
              f"({rows[0]['density'] if rows else '?'}), {len(seeds)} environments, 1 goal each", "",
-             f"Time to goal censored at {timeout_s:.0f} s for failures. Medians [95% bootstrap CI over environments].", "",
+             f"Time to goal censored at {timeout_s:.0f} s for failures; navigator unknown_cost "
+             f"{_unknown_cost(rows)}. Medians [95% bootstrap CI over environments].", "",
              "| variant | success | time to goal [s] | paired diff vs own [s] | gain vs own | path [m] | replans | "
              "recoveries | collisions (total) | bytes (median) |", "|---|---|---|---|---|---|---|---|---|---|"]
     summary = {}
@@ -133,8 +140,8 @@ def explore_section(rows: list[dict]) -> tuple[list[str], dict]:
     base = float(np.median([t["nearest_frontier"][s] for s in seeds])) if seeds else math.nan
     lines = [f"### Team exploration, 2 robots, {len(seeds)} environments", "",
              f"Time to {100 * goal:.0f}% (and 60%) team coverage of the traversable area, censored at the "
-             f"{limit:.0f} s limit. Medians [95% bootstrap CI over environments]. Runs stop at the "
-             f"coverage goal.", "",
+             f"{limit:.0f} s limit; navigator unknown_cost {_unknown_cost(rows)}. Medians [95% bootstrap CI "
+             f"over environments]. Runs stop at the coverage goal.", "",
              f"| variant | reached {100 * goal:.0f}% | time to {100 * goal:.0f}% [s] | paired diff vs nearest [s] | "
              "gain vs nearest | time to 60% [s] | coverage at 60 s | frontiers reached | collisions | bytes (median) |",
              "|---|---|---|---|---|---|---|---|---|---|"]

@@ -37,7 +37,7 @@ from ctramp_evaluation.variants import EXPLORE_VARIANTS, PredictionSource
 @dataclass(frozen=True)
 class ExploreConfig:
     settings: SimSettings = SimSettings(lidar_rate_hz=2.0)
-    time_limit_s: float = 100.0
+    time_limit_s: float = 150.0       # nearest frontier needs ~100 s to 80 %: 90-100 s censored it
     start_spread_m: tuple[float, float] = (2.0, 4.0)
     coverage_goal: float = 0.8
     comm_range_m: float = 10.0
@@ -123,7 +123,7 @@ def run_explore(seed: int, variant: str, cfg: ExploreConfig) -> dict:
             world.step_for(ctl)
     return {"experiment": "explore", "seed": seed, "density": s.obstacle_density, "variant": variant,
             "time_to_goal_s": None if t_goal is None else round(t_goal, 2), "end": end,
-            "coverage_goal": cfg.coverage_goal, "time_limit_s": cfg.time_limit_s,
+            "coverage_goal": cfg.coverage_goal, "time_limit_s": cfg.time_limit_s, "unknown_cost": s.unknown_cost,
             "final_coverage": coverage[-1] if coverage else 0.0, "times_s": times, "coverage": coverage,
             "frontiers_reached": [ex.reached for ex in explorers],
             "frontiers_given_up": [ex.given_up for ex in explorers],

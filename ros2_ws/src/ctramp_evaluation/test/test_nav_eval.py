@@ -40,6 +40,7 @@ def test_tiny_environment_end_to_end(tmp_path):
     write_report(tmp_path, {"goal_timeout": 3.0})
     report = (tmp_path / "report.md").read_text()
     assert "Goal reaching, default" in report and "Team exploration" in report
+    assert "unknown_cost 0" in report  # the config defaults the rows were made with, stated
     assert (tmp_path / "coverage_over_time.png").stat().st_size > 0
     assert len(json.loads((tmp_path / "goals.json").read_text())) == 2
 
@@ -47,3 +48,19 @@ def test_tiny_environment_end_to_end(tmp_path):
 def test_cli_rejects_training_seeds():
     with pytest.raises(SystemExit):
         cli.parse_args(["--seed0", "5"])
+
+
+def test_cli_defaults_plan_like_the_live_navigator(monkeypatch):
+    """Left unset, --unknown-cost is the live navigator's task default: 2 for goals, 0 for exploration;
+    a value given is used in both experiments."""
+    seen = []
+    monkeypatch.setattr(cli, "run_goal_env", lambda seed, cfg: seen.append(cfg) or [])
+    monkeypatch.setattr(cli, "run_explore", lambda seed, variant, cfg: seen.append(cfg) or {})
+    for argv, expected in (([], (2.0, 0.0)), (["--unknown-cost", "0.5"], (0.5, 0.5))):
+        seen.clear()
+        a = cli.parse_args(argv)
+        goals_unit, explore_unit = cli._units(a)[:2]
+        for unit in (goals_unit, explore_unit):
+            assert not cli._run_unit(unit + (a,))[3]
+        assert tuple(cfg.settings.unknown_cost for cfg in seen) == expected
+    assert (a.goal_timeout, a.explore_seconds) == (90.0, 150.0)

@@ -21,6 +21,9 @@ float arrays in metres with NaN = unknown (docs/architecture.md).
 - Region precision / recall: the peer-observed region is ``target known & input unknown``
   (what peer j actually saw that observer i had not). Precision = share of predicted cells in
   that region; recall = share of the region that was predicted.
+- Obstacle IoU over the peer region: predicted obstacles on predicted cells against GT obstacles
+  over the whole peer-observed region (an unfilled cell counts as no obstacle), so, unlike the IoU
+  over predicted cells, filling fewer cells cannot raise it.
 - Accuracy vs information gain curve: keep only predicted cells with ``confidence >= tau`` and
   sweep ``tau``. At equal information gain (equal predicted-cell count) on the same input, the
   thesis's ``A`` and ``accuracy_predicted`` order methods identically, so curves use the latter.
@@ -53,6 +56,7 @@ class MapMetrics:
     terrain_mae_m: float
     region_precision: float
     region_recall: float
+    obstacle_iou_region: float      # over the whole peer-revealed region (unfilled cells: no obstacle)
     n_observed: int
     n_predicted: int
     n_total: int
@@ -64,7 +68,7 @@ class MapMetrics:
 
 METRIC_NAMES: tuple[str, ...] = (
     "information_gain", "accuracy", "accuracy_predicted", "obstacle_iou", "obstacle_precision",
-    "obstacle_recall", "terrain_mae_m", "region_precision", "region_recall",
+    "obstacle_recall", "terrain_mae_m", "region_precision", "region_recall", "obstacle_iou_region",
 )
 
 
@@ -174,15 +178,17 @@ def compute_metrics(input_height: np.ndarray, prediction: Any, gt_height: np.nda
         hit = int((pred & region).sum())
         n_region = int(region.sum())
         r_prec, r_rec = _ratio(hit, n_pred), _ratio(hit, n_region)
+        po_r, go_r = po & region, gt_obs & region
+        iou_region = _ratio(int((po_r & go_r).sum()), int((po_r | go_r).sum()))
     else:
-        n_region, r_prec, r_rec = 0, float("nan"), float("nan")
+        n_region, r_prec, r_rec, iou_region = 0, float("nan"), float("nan"), float("nan")
 
     return MapMetrics(
         information_gain=_ratio(n_pred, n_tot), accuracy=accuracy,
         accuracy_predicted=1.0 - _ratio(err_pred.sum(), n_pred),
         obstacle_iou=_ratio(tp, tp + fp + fn), obstacle_precision=_ratio(tp, tp + fp),
         obstacle_recall=_ratio(tp, tp + fn), terrain_mae_m=mae,
-        region_precision=r_prec, region_recall=r_rec,
+        region_precision=r_prec, region_recall=r_rec, obstacle_iou_region=iou_region,
         n_observed=n_obs, n_predicted=n_pred, n_total=n_tot, n_peer_region=n_region)
 
 

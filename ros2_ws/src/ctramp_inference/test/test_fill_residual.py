@@ -150,12 +150,31 @@ def test_train_fill_residual_rounds_early_stop_and_resume(tmp_path):
     assert json.loads((out / "fill_residual" / "calibration.json").read_text()) == cal   # recalibrated, same
 
 
-def test_region_threshold_rule_prefers_the_most_cells_at_the_precision_floor():
-    from ctramp_inference.training.calibration import choose_region_threshold
-    rows = [{"p": 0.3, "precision": 0.80, "f1": 0.80}, {"p": 0.4, "precision": 0.89, "f1": 0.78},
-            {"p": 0.5, "precision": 0.93, "f1": 0.70}]
-    assert choose_region_threshold(rows, 0.88) == (rows[1], True)
-    assert choose_region_threshold(rows, 0.95) == (rows[0], False)   # none precise enough: best F1
+def test_fill_mask_adds_confident_obstacles_below_the_region_cut():
+    from ctramp_inference.models.ensemble import fill_mask
+    known = np.array([True, False, False, False, False])
+    region = np.array([0.9, 0.9, 0.5, 0.5, 0.1])
+    obstacle = np.array([0.9, 0.1, 0.9, 0.2, 0.9])
+    assert fill_mask(known, obstacle, region, 0.6).tolist() == [False, True, False, False, False]
+    assert fill_mask(known, obstacle, region, 0.6, 0.7, 0.3).tolist() == [False, True, True, False, False]
+    assert fill_mask(known, obstacle, region, 0.4, 0.7, 0.6).tolist() == fill_mask(known, obstacle, region, 0.4).tolist()
+    with pytest.raises(ValueError, match="obstacle_region_threshold"):
+        _cfg(obstacle_region_threshold=1.5)
+
+
+def test_fill_rule_is_the_setting_closest_to_both_targets_at_the_precision_floor():
+    from ctramp_inference.training.calibration import choose_fill
+
+    def row(thr, fr, prec, rec, iou):
+        return {"region_threshold": thr, "obstacle_fill_prob": 0.7, "obstacle_region_threshold": fr,
+                "mean_region_precision": prec, "mean_region_recall": rec, "mean_obstacle_iou": iou}
+    rows = [row(0.6, 1.0, 0.87, 0.62, 0.25), row(0.6, 0.4, 0.865, 0.62, 0.37),
+            row(0.6, 0.2, 0.84, 0.63, 0.50), row(0.7, 0.3, 0.88, 0.55, 0.45)]
+    best, rule = choose_fill(rows, [], 0.86)
+    assert best is rows[1] and "0.86" in rule   # min(0.62/0.65, 0.37/0.40) = 0.925 beats 0.846 and 0.385
+    region_rows = [{"p": 0.6, "f1": 0.7}, {"p": 0.7, "f1": 0.6}]
+    best, rule = choose_fill(rows, region_rows, 0.95)   # none at the floor: best region F1, joint part off
+    assert best is rows[0] and "off" in rule
 
 
 def test_calibrate_cli_rewrites_thresholds_and_refuses_test(tmp_path):
@@ -169,7 +188,9 @@ def test_calibrate_cli_rewrites_thresholds_and_refuses_test(tmp_path):
                            "--min-region-precision", "0.0", "--out", str(out)]) == 0
     cal = json.loads(out.read_text())
     stored = json.loads((tmp_path / "models" / "fill_residual" / "ensemble.json").read_text())["config"]
-    assert cal["data"]["split"] == "val" and stored["region_threshold"] == cal["region_threshold"] == 0.05
+    assert cal["data"]["split"] == "val" and cal["fill_sweep"] and cal["fill_at_chosen"] in cal["fill_sweep"]
+    for name in ("region_threshold", "obstacle_fill_prob", "obstacle_region_threshold"):
+        assert stored[name] == cal[name] == cal["fill_at_chosen"][name]
     with pytest.raises(SystemExit):   # argparse: the test split is not a choice
         calibrate_main(["--model-dir", str(tmp_path / "models"), "--method", "fill_residual", "--data", str(data),
                         "--split", "test"])

@@ -44,8 +44,9 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "inflation_radius_m": (1.0, "[m] soft cost falls to zero at this obstacle distance"),
     "border_wall_m": (0.25, "[m] virtual obstacle along the map edge (no terrain beyond it; 0 = none)"),
     "unknown_is_obstacle": (False, "plan pessimistically through unknown cells"),
-    "unknown_cost": (0.0, "extra soft cost of an unknown cell (x step length; 0 = optimistic); predicted free "
-                     "cells pay it times (1 - confidence), so > 0 makes the planner prefer where a peer drove"),
+    "unknown_cost": (-1.0, "extra soft cost of an unknown cell (x step length; 0 = optimistic); predicted free "
+                     "cells pay it times (1 - confidence), so > 0 makes the planner prefer where a peer drove; "
+                     "< 0 = the task's default (TASK_UNKNOWN_COST: 2.0 for waypoints and patrol, 0.0 for explore)"),
     "lookahead_m": (0.9, "[m] pure-pursuit lookahead"),
     "cruise_speed_mps": (1.0, "[m/s] forward speed on straight stretches"),
     "max_speed_mps": (2.0, "[m/s] hard speed limit (Jackal top speed)"),
@@ -63,6 +64,24 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
 }
 
 
+# The unknown-cell cost each task plans with when the parameter is left < 0. Measured on unseen
+# environments (README "Do predictions help the robots?", results/navigation): with 2, predicted free
+# cells pull goal-reaching routes onto the peer's path (+26-34 % in median time to goal); exploration
+# wants to enter the unknown, and there 0 (optimistic) is faster, with or without a prediction.
+TASK_UNKNOWN_COST: dict[str, float] = {"waypoints": 2.0, "patrol": 2.0, "explore": 0.0}
+
+
+def task_unknown_cost(task: str, unknown_cost: float) -> float:
+    """The unknown_cost to plan with: the parameter when >= 0, else the task's default."""
+    if not np.isfinite(unknown_cost):
+        raise ValueError(f"unknown_cost must be a finite number, got {unknown_cost}")
+    if unknown_cost >= 0.0:
+        return float(unknown_cost)
+    if task not in TASK_UNKNOWN_COST:
+        raise ValueError(f"task must be one of {tuple(TASK_UNKNOWN_COST)}, got {task!r}")
+    return TASK_UNKNOWN_COST[task]
+
+
 def navigator_config(p: dict[str, Any]) -> NavigatorConfig:
     if not p["control_rate_hz"] > 0.0 or not p["odom_timeout_s"] > 0.0:
         raise ValueError("control_rate_hz and odom_timeout_s must be > 0")
@@ -71,7 +90,7 @@ def navigator_config(p: dict[str, Any]) -> NavigatorConfig:
                               inflation_radius_m=p["inflation_radius_m"],
                               border_wall_m=p["border_wall_m"],
                               unknown_is_obstacle=p["unknown_is_obstacle"],
-                              unknown_cost=p["unknown_cost"]),
+                              unknown_cost=task_unknown_cost(p["task"], p["unknown_cost"])),
         follower=PurePursuitConfig(lookahead_m=p["lookahead_m"],
                                    cruise_speed_mps=p["cruise_speed_mps"],
                                    max_speed_mps=p["max_speed_mps"],
@@ -83,7 +102,7 @@ def navigator_config(p: dict[str, Any]) -> NavigatorConfig:
         loop=p["loop"], control_period_s=1.0 / max(p["control_rate_hz"], 1e-3))
 
 
-TASKS = ("waypoints", "patrol", "explore")
+TASKS = tuple(TASK_UNKNOWN_COST)
 
 
 def explorer_config(p: dict[str, Any]) -> ExplorerConfig | None:

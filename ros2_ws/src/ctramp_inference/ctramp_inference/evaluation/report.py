@@ -22,7 +22,8 @@ METRIC_LABELS = {
     "information_gain": "info gain I", "accuracy": "accuracy A", "accuracy_predicted": "A (pred. cells)",
     "obstacle_iou": "obst. IoU", "obstacle_precision": "obst. prec.", "obstacle_recall": "obst. rec.",
     "terrain_mae_m": "terrain MAE [m]", "region_precision": "region prec.",
-    "region_recall": "region rec.", "predict_ms": "predict [ms] (median)",
+    "region_recall": "region rec.", "obstacle_iou_region": "obst. IoU (peer region)",
+    "predict_ms": "predict [ms] (median)",
 }
 LOWER_IS_BETTER = ("terrain_mae_m", "predict_ms")
 UPPER_BOUNDS = ("oracle",)   # not ranked: it is handed the ground truth
@@ -36,7 +37,8 @@ Information gain I = (P_N - H_N) / E_N. Accuracy A = 1 - sum over the P_N known 
 clip(|P_i - E_i| / R, 0, 1) / P_N, R = the ground truth's height range (max - min), so A is in
 [0, 1]; "A (pred. cells)" is the same over predicted cells only. Obstacles: obstacle_prob >= 0.5
 (or > 0.6 m above the local ground for methods without one) vs the dataset's gt_obstacle, over
-predicted cells. Terrain MAE over predicted cells that are not GT obstacles. Region precision =
+predicted cells; "obst. IoU (peer region)" is the same over the whole peer-observed region, where a
+cell the method did not fill counts as no obstacle (a denominator no fill rule can shrink). Terrain MAE over predicted cells that are not GT obstacles. Region precision =
 share of predicted cells inside what the peer observed (target known & input unknown); region
 recall = share of that region predicted. The thesis's I and A reward filling everything: a nearest
 fill of every unknown cell gains more information than the oracle (peer-observed cells filled with

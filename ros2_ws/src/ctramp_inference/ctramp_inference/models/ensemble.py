@@ -24,7 +24,8 @@ terrain), and all unknown input cells (region head).
 
 Post-processing (numpy + OpenCV, ``combine_prediction``): obstacle probabilities are thresholded,
 cleaned with cv2.findContours (blobs under ``min_blob_area_m2`` dropped, the rest filled); cells
-with region probability > ``region_threshold`` are filled: terrain, or terrain +
+with region probability > ``region_threshold`` (and confident obstacles above the lower
+``obstacle_region_threshold``: ``fill_mask``) are filled: terrain, or terrain +
 ``obstacle_height_m`` on obstacle cells. Observed cells are always the input's.
 Confidence: 1 for observed cells; region_prob * max(p_obs, 1 - p_obs) for filled cells; 0 else.
 """
@@ -70,6 +71,11 @@ class EnsembleSettings:
     terrain_loss: str = "mse"         # "mse" (thesis) or "l1" (the metric is an MAE)
     obstacle_top_weight: float = 0.0  # L1 on obstacle-top heights (fill_residual's 4th head)
     obstacle_logit_offset: float = 0.0  # added before the sigmoid when predicting (training/calibration.py)
+    # Joint fill rule (fill_mask): an unknown cell with obstacle probability >= obstacle_fill_prob is
+    # filled once its region probability exceeds obstacle_region_threshold, below region_threshold.
+    # Obstacles sit off the peer's path, where the region head is least sure; 1.0 = off.
+    obstacle_fill_prob: float = 0.5
+    obstacle_region_threshold: float = 1.0
 
 
 @dataclass
@@ -83,6 +89,9 @@ class EnsembleConfig(EnsembleSettings):
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if not (0.0 < self.obstacle_fill_prob <= 1.0 and 0.0 <= self.obstacle_region_threshold <= 1.0):
+            raise ValueError("obstacle_fill_prob must be in (0, 1] and obstacle_region_threshold in [0, 1], got "
+                             f"{self.obstacle_fill_prob} and {self.obstacle_region_threshold}")
         if self.terrain_loss not in TERRAIN_LOSSES:
             raise ValueError(f"terrain_loss must be one of {TERRAIN_LOSSES}, got {self.terrain_loss!r}")
         if isinstance(self.trajectory, dict):
@@ -224,6 +233,16 @@ def clean_obstacles(obstacle_prob: np.ndarray, candidate: np.ndarray, threshold:
     return cleaned.astype(bool) & candidate
 
 
+def fill_mask(known: np.ndarray, obstacle_prob: np.ndarray, region_prob: np.ndarray, region_threshold: float,
+              obstacle_fill_prob: float = 0.5, obstacle_region_threshold: float = 1.0) -> np.ndarray:
+    """Cells a prediction fills: unknown and region_prob > region_threshold, or a confident obstacle
+    (obstacle_prob >= obstacle_fill_prob) with region_prob > obstacle_region_threshold. Any shape."""
+    fill = region_prob > region_threshold
+    if obstacle_region_threshold < region_threshold:
+        fill |= (obstacle_prob >= obstacle_fill_prob) & (region_prob > obstacle_region_threshold)
+    return ~known & fill
+
+
 def combine_prediction(height_m: np.ndarray, obstacle_prob: np.ndarray, region_prob: np.ndarray,
                        terrain_m: np.ndarray, cfg: EnsembleConfig, region_threshold: float | None = None,
                        obstacle_top_m: np.ndarray | None = None
@@ -234,7 +253,7 @@ def combine_prediction(height_m: np.ndarray, obstacle_prob: np.ndarray, region_p
     ``cfg.obstacle_height_m``."""
     thr = cfg.region_threshold if region_threshold is None else region_threshold
     known = np.isfinite(height_m)
-    predicted = ~known & (region_prob > thr)
+    predicted = fill_mask(known, obstacle_prob, region_prob, thr, cfg.obstacle_fill_prob, cfg.obstacle_region_threshold)
     res_m = cfg.size_m / height_m.shape[0]
     obstacles = clean_obstacles(obstacle_prob, ~known, cfg.obstacle_threshold, cfg.min_blob_area_m2 / res_m ** 2)
     top = terrain_m + cfg.obstacle_height_m if obstacle_top_m is None else obstacle_top_m

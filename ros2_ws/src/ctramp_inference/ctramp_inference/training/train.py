@@ -49,7 +49,8 @@ from tqdm import tqdm
 from ctramp_inference.models.bundle import load_ctramp, load_ensemble, save_ctramp, save_ensemble
 from ctramp_inference.models.clip import clamp_logit_scale_, param_groups
 from ctramp_inference.models.serialization import ModelLoadError
-from ctramp_inference.training.calibration import calibrate
+from ctramp_inference.training.calibration import apply_calibration, calibrate
+from ctramp_inference.training.calibration import summary as calibration_summary
 from ctramp_inference.training.configs import PresetConfig, StageTrainConfig, load_preset
 from ctramp_inference.training import distributed
 from ctramp_inference.training.datasets import PairDataset, TripletDataset, evenly_spaced_subset
@@ -239,14 +240,10 @@ def _calibrate_export(stage: str, model_dir: Path, stage_dir: Path, val_ds, devi
     """Re-export the best-val model with decision thresholds chosen on val (training/calibration.py)."""
     best = load_ensemble(model_dir, stage).to(device)
     result = calibrate(best, val_ds, device, batch_size)
-    best.cfg.obstacle_logit_offset = float(result["obstacle_logit_offset"])
-    best.cfg.region_threshold = float(result["region_threshold"])
+    apply_calibration(best.cfg, result)
     save_ensemble(best, model_dir)
     (stage_dir / "calibration.json").write_text(json.dumps(result, indent=1) + "\n")
-    log(f"[{stage}] calibrated on val: obstacle p=0.5 at raw p={result['obstacle_at_chosen']['p']} "
-        f"(IoU {result['obstacle_at_chosen']['iou']:.3f}), region threshold {result['region_threshold']} "
-        f"(precision {result['region_at_chosen']['precision']:.3f}, recall {result['region_at_chosen']['recall']:.3f}; "
-        f"{result['region_rule']})")
+    log(f"[{stage}] calibrated on val: {calibration_summary(result)}")
 
 
 def _export_marker(stage: str) -> str:
