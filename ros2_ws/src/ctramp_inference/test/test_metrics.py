@@ -52,6 +52,8 @@ def test_metrics_by_hand():
     assert m.region_precision == pytest.approx(4 / 5)
     assert m.region_recall == pytest.approx(4 / 6)
     assert m.n_peer_region == 6
+    # over the whole peer region: predicted obstacles (1,2), (1,3) vs GT (1,1), (1,2); (3,3) is outside it
+    assert m.obstacle_iou_region == pytest.approx(1 / 3)
 
 
 def test_nothing_predicted_and_no_target():
@@ -63,7 +65,10 @@ def test_nothing_predicted_and_no_target():
     assert m.information_gain == 0.0
     assert m.accuracy == 1.0                                     # the thesis's A rewards doing nothing
     assert math.isnan(m.accuracy_predicted) and math.isnan(m.region_precision)
-    assert math.isnan(m.obstacle_iou) and math.isnan(m.terrain_mae_m)
+    assert math.isnan(m.obstacle_iou) and math.isnan(m.terrain_mae_m) and math.isnan(m.obstacle_iou_region)
+    _, _, _, target, _ = _case()
+    m = M.compute_metrics(inp, empty, gt, target_height=target, gt_obstacle=gt_obs, resolution_m=1.0)
+    assert m.obstacle_iou_region == 0.0 and math.isnan(m.obstacle_iou)   # filling nothing cannot score here
 
 
 def test_error_is_clipped_to_one():
