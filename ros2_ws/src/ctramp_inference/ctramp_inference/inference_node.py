@@ -67,7 +67,8 @@ class InferenceNode(Node):
             description="[m] height above local ground that makes an observed cell an obstacle"))
         d("region_threshold", -1.0, ParameterDescriptor(
             description="[0..1] fill a cell when the predicted-region probability exceeds this; "
-                        "-1 = the threshold stored with the model"))
+                        "-1 = the threshold stored with the model (whose fill rule also fills confident "
+                        "obstacles above its lower obstacle_region_threshold, models/README.md)"))
         d("num_threads", 1, ParameterDescriptor(description="torch CPU threads"))
         p = self.get_parameter
         self.robot_id = p("robot_id").value
