@@ -162,6 +162,25 @@ def test_fill_mask_adds_confident_obstacles_below_the_region_cut():
         _cfg(obstacle_region_threshold=1.5)
 
 
+def test_prediction_fills_a_confident_obstacle_below_the_region_cut():
+    """combine_prediction (the predictor's last step) applies the model's stored joint rule: a cell
+    the region head is unsure of (0.4 < 0.6) is filled as an obstacle top when p_obstacle is 0.9."""
+    from ctramp_inference.models.ensemble import combine_prediction
+    h = np.full((32, 32), np.nan, np.float32)
+    h[:, :8] = 0.1
+    region = np.full((32, 32), 0.4, np.float32)
+    region[:, 8:16] = 0.9
+    obstacle = np.zeros((32, 32), np.float32)
+    obstacle[20:26, 20:26] = 0.9                      # a 6 x 6 cell block (5 m2 > min_blob_area_m2)
+    terrain = np.full((32, 32), 0.1, np.float32)
+    off = combine_prediction(h, obstacle, region, terrain, _cfg(region_threshold=0.6))[3]
+    height, _, conf, mask = combine_prediction(
+        h, obstacle, region, terrain, _cfg(region_threshold=0.6, obstacle_fill_prob=0.8, obstacle_region_threshold=0.3))
+    assert off[:, 8:16].all() and not off[20:26, 20:26].any()
+    assert mask[20:26, 20:26].all() and (mask & ~off).sum() == 36 and not mask[:, :8].any()
+    assert np.allclose(height[20:26, 20:26], 0.1 + 0.7) and np.allclose(conf[20:26, 20:26], 0.4 * 0.9)
+
+
 def test_fill_rule_is_the_setting_closest_to_both_targets_at_the_precision_floor():
     from ctramp_inference.training.calibration import choose_fill
 
