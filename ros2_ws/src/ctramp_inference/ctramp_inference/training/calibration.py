@@ -26,7 +26,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
-from ctramp_inference.models.ensemble import MapCompletionEnsemble, fill_mask
+from ctramp_inference.models.ensemble import EnsembleConfig, MapCompletionEnsemble, fill_mask
 from ctramp_inference.training.datasets import evenly_spaced_subset
 from ctramp_inference.training.steps import ensemble_inputs
 
@@ -98,13 +98,13 @@ def choose_fill(fill_rows: list[dict], region_rows: list[dict], min_precision: f
                   f">= {min_precision:g})")
 
 
-def _fill_scores(m: dict[str, np.ndarray], obstacle_prob: np.ndarray, region_threshold: float,
-                 fill_prob: float, fill_region: float) -> dict[str, float]:
-    """Region precision / recall and obstacle IoU over the filled cells of one fill rule."""
+def _fill_scores(m: dict[str, np.ndarray], obstacle_prob: np.ndarray, predicted_obstacle: np.ndarray,
+                 region_threshold: float, fill_prob: float, fill_region: float) -> dict[str, float]:
+    """Region precision / recall and obstacle IoU over the filled cells of one fill rule
+    (``predicted_obstacle`` = obstacle_prob >= 0.5, computed once for the whole sweep)."""
     filled = fill_mask(~m["unknown"], obstacle_prob, m["region_prob"], region_threshold, fill_prob, fill_region)
-    everywhere = np.ones_like(filled)
-    region = scores(filled, m["region"], everywhere)
-    obstacles = scores(obstacle_prob >= 0.5, m["gt_obstacle"], filled)
+    region = scores(filled, m["region"], m["unknown"])       # filled and region both lie in unknown
+    obstacles = scores(predicted_obstacle, m["gt_obstacle"], filled)
     return {"region_precision": region["precision"], "region_recall": region["recall"],
             "mean_region_precision": region["mean_precision"], "mean_region_recall": region["mean_recall"],
             "obstacle_iou": obstacles["iou"], "mean_obstacle_iou": obstacles["mean_iou"]}
@@ -131,13 +131,14 @@ def calibrate(model: MapCompletionEnsemble, val_ds, device: torch.device, batch_
         sc = scores(m["region_prob"] > p, m["region"], m["unknown"])
         prec, rec = sc[key + "precision"], sc[key + "recall"]
         region_rows.append({"p": float(p), **sc, "f1": 2 * prec * rec / max(prec + rec, 1e-9)})
+    predicted_obstacle = obstacle_prob >= 0.5
     fill_rows = []
     for thr in (t for t in REGION_GRID if t >= FILL_THRESHOLD_MIN):
         combos = [(0.5, 1.0)] + ([(fp, fr) for fp in FILL_PROB_GRID for fr in FILL_REGION_GRID if fr < thr]
                                  if joint_fill else [])
         for fp, fr in combos:
             fill_rows.append({"region_threshold": float(thr), "obstacle_fill_prob": fp, "obstacle_region_threshold": fr,
-                              **_fill_scores(m, obstacle_prob, float(thr), fp, fr)})
+                              **_fill_scores(m, obstacle_prob, predicted_obstacle, float(thr), fp, fr)})
     best, rule = choose_fill(fill_rows, region_rows, min_region_precision, key)
     return {"obstacle_logit_offset": -best_obs["logit"], "region_threshold": best["region_threshold"],
             "obstacle_fill_prob": best["obstacle_fill_prob"],
@@ -150,8 +151,8 @@ def calibrate(model: MapCompletionEnsemble, val_ds, device: torch.device, batch_
                           "region": int(m["unknown"].sum())}}
 
 
-def apply_calibration(cfg, result: dict) -> None:
-    """Write the chosen thresholds into an EnsembleConfig."""
+def apply_calibration(cfg: EnsembleConfig, result: dict) -> None:
+    """Write the chosen thresholds into the model's config (saved with it by save_ensemble)."""
     cfg.obstacle_logit_offset = float(result["obstacle_logit_offset"])
     cfg.region_threshold = float(result["region_threshold"])
     cfg.obstacle_fill_prob = float(result["obstacle_fill_prob"])
@@ -159,6 +160,7 @@ def apply_calibration(cfg, result: dict) -> None:
 
 
 def summary(result: dict) -> str:
+    """One line naming the chosen thresholds, their scores and the rule (CLI and training log)."""
     o, f = result["obstacle_at_chosen"], result["fill_at_chosen"]
     return (f"obstacle p=0.5 at raw p={o['p']} (IoU over the region {o['iou']:.3f} pooled, {o['mean_iou']:.3f} "
             f"per sample); region threshold {result['region_threshold']}; obstacles "
@@ -176,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from ctramp_inference.models.bundle import load_ensemble, save_ensemble
     from ctramp_inference.models.serialization import ModelLoadError
-    from ctramp_inference.training.datasets import TripletDataset, evenly_spaced_subset
+    from ctramp_inference.training.datasets import TripletDataset
 
     ap = argparse.ArgumentParser(prog="ctramp-calibrate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -188,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--min-region-precision", type=float, default=DEFAULT_MIN_REGION_PRECISION)
     ap.add_argument("--averaging", choices=AVERAGING, default="per_sample",
                     help="decide on means over samples (as the benchmark: per environment) or pooled cells")
-    ap.add_argument("--no-joint-fill", action="store_true", help="fill by the region cut alone (rule 3 off)")
+    ap.add_argument("--no-joint-fill", action="store_true", help="fill by the region cut alone (no joint obstacle fill)")
     ap.add_argument("--out", default=None, help="write the sweep here (JSON)")
     args = ap.parse_args(argv)
     torch.set_num_threads(2)

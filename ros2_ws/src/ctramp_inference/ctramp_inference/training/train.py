@@ -49,8 +49,7 @@ from tqdm import tqdm
 from ctramp_inference.models.bundle import load_ctramp, load_ensemble, save_ctramp, save_ensemble
 from ctramp_inference.models.clip import clamp_logit_scale_, param_groups
 from ctramp_inference.models.serialization import ModelLoadError
-from ctramp_inference.training.calibration import apply_calibration, calibrate
-from ctramp_inference.training.calibration import summary as calibration_summary
+from ctramp_inference.training.calibration import apply_calibration, calibrate, summary as calibration_summary
 from ctramp_inference.training.configs import PresetConfig, StageTrainConfig, load_preset
 from ctramp_inference.training import distributed
 from ctramp_inference.training.datasets import PairDataset, TripletDataset, evenly_spaced_subset
