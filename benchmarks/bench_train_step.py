@@ -2,6 +2,7 @@
 
 Run: .venv/bin/python benchmarks/bench_train_step.py [--config cpu] [--steps 7] [--bf16]
      [--ctramp-batch 64] [--vae-batch 32] [--only vae_cl fill_residual] [--data data/dataset]
+     [--channels-last on|off] [--compile on|off] [--cache-prefill on|off]
 Times forward + backward + AdamW step at the preset's map size (2 threads), after 2 warm-up
 steps, and prints the median / min of ``--steps`` runs, the time per phase (each network's
 forward, the loss, backward + AdamW) and samples/s. With ``--data`` the batch is a real one from
@@ -49,16 +50,17 @@ def fake_batch(b: int, cells: int, rng: np.random.Generator) -> dict:
     tokens, mask = tokenize_batch(xy)
     raster = np.stack([rasterize_trajectory(t, cells, 30.0) for t in xy])
     t = torch.from_numpy
-    return {"input_height": t(inp), "target_height": t(tgt), "gt_obstacle": t(obstacle), "height": t(inp),
+    return {"input_height": t(inp), "target_height": t(tgt), "gt_height": t(gt), "gt_obstacle": t(obstacle),
+            "height": t(inp),
             "tokens": t(tokens), "attention_mask": t(mask), "raster": t(raster)}
 
 
 class PhaseTimer:
     """Wall time per phase of a step (forward, loss, backward) and per network forward (hooks)."""
 
-    def __init__(self, model: torch.nn.Module) -> None:
+    def __init__(self, model: torch.nn.Module, per_network: bool = True) -> None:
         self.totals: dict[str, float] = {}
-        nets = dict(model.networks())
+        nets = dict(model.networks()) if per_network else {}   # hooks in a compiled network break its graph
         if getattr(model, "trajectory_encoder", None) is not None:
             nets["trajectory_encoder"] = model.trajectory_encoder
         for name, net in nets.items():
@@ -86,7 +88,8 @@ class PhaseTimer:
 
 def _triplets(data: str, stage: str, preset, model) -> TripletDataset:
     return TripletDataset(data, "train", preset.map_cells, limit=2048, prefill=model.cfg.joint,
-                          obstacle_threshold_m=model.cfg.observed_obstacle_threshold_m)
+                          obstacle_threshold_m=model.cfg.observed_obstacle_threshold_m,
+                          cache_prefill=preset.stage_train(stage).cache_prefill)
 
 
 def real_batch(data: str, stage: str, b: int, preset, model) -> dict:
@@ -96,7 +99,10 @@ def real_batch(data: str, stage: str, b: int, preset, model) -> dict:
 
 def loader_seconds(data: str, stage: str, b: int, preset, n: int) -> float:
     """Median seconds to draw one shuffled train batch from the real dataset (ctramp-train's loader)."""
+    t0 = time.perf_counter()
     ds = _triplets(data, stage, preset, build_ensemble(preset, stage))
+    print(f"    loading {len(ds)} train samples (pre-fills included for fill_residual): "
+          f"{(time.perf_counter() - t0) / len(ds) * 1e3:.2f} ms per sample, once per run", flush=True)
     it = iter(DataLoader(ds, batch_size=b, shuffle=True, generator=torch.Generator().manual_seed(0)))
     times = []
     for _ in range(n):
@@ -106,9 +112,11 @@ def loader_seconds(data: str, stage: str, b: int, preset, n: int) -> float:
     return statistics.median(times)
 
 
-def time_steps(step, n: int) -> list[float]:
+def time_steps(step, n: int, after_warmup=None) -> list[float]:
     for _ in range(2):
         step()
+    if after_warmup is not None:
+        after_warmup()
     out = []
     for _ in range(n):
         t0 = time.perf_counter()
@@ -127,11 +135,21 @@ def main() -> None:
     ap.add_argument("--only", nargs="+", default=None, help="stages: ctramp vae vae_cl vae_traj_raster fill_residual")
     ap.add_argument("--channels-last", choices=("preset", "on", "off"), default="preset",
                     help="NHWC map networks (default: the preset's channels_last)")
+    ap.add_argument("--compile", choices=("preset", "on", "off"), default="preset",
+                    help="torch.compile the map networks (default: the stage's compile setting)")
+    ap.add_argument("--cache-prefill", choices=("preset", "on", "off"), default="preset",
+                    help="fill_residual pre-fills computed once at load (default: the stage's cache_prefill)")
     ap.add_argument("--data", default=None, help="dataset dir: time the real train-split loader and use real batches")
     args = ap.parse_args()
     preset = load_preset(args.config)
     if args.channels_last != "preset":
         preset.channels_last = args.channels_last == "on"
+    flags = {k: v == "on" for k, v in (("compile", args.compile), ("cache_prefill", args.cache_prefill))
+             if v != "preset"}
+    for k, v in flags.items():   # every map-completion stage, whatever its overrides say
+        setattr(preset.vae_train, k, v)
+        for overrides in preset.vae_train_overrides.values():
+            overrides[k] = v
     torch.set_num_threads(preset.num_threads)
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
@@ -139,6 +157,7 @@ def main() -> None:
     for stage in STAGES:
         if args.only and stage not in args.only:
             continue
+        phases = None
         if stage == "ctramp":
             b = args.ctramp_batch or preset.ctramp_train.batch_size
             model = build_ctramp(preset).train()
@@ -161,6 +180,7 @@ def main() -> None:
                 distributed.any_rank(False, dev)  # the loop's per-step time-budget check
         else:
             b = args.vae_batch or preset.stage_train(stage).batch_size
+            compile_networks = preset.stage_train(stage).compile
             model = build_ensemble(preset, stage).train()
             batch = real_batch(args.data, stage, b, preset, model) if args.data else fake_batch(b, preset.map_cells, rng)
             if stage == "fill_residual" and "prefill" not in batch:
@@ -171,7 +191,10 @@ def main() -> None:
             if preset.channels_last:   # as ctramp-train does (configs.PresetConfig.channels_last)
                 model = model.to(memory_format=torch.channels_last)
                 x = x.contiguous(memory_format=torch.channels_last)
-            phases = PhaseTimer(model)
+            if compile_networks:   # as ctramp-train does with the stage's compile: true
+                for network in model.networks().values():
+                    network.compile()
+            phases = PhaseTimer(model, per_network=not compile_networks)
             model = distributed.wrap(model, info, dev)
 
             def step() -> None:
@@ -179,26 +202,28 @@ def main() -> None:
                     out = model(x, **kw)
                 with phases("loss"):
                     loss, _ = ensemble_loss(out, batch["input_height"], batch["target_height"], batch["gt_obstacle"],
-                                            unwrap(model).cfg)
+                                            unwrap(model).cfg, batch["gt_height"])
                 with phases("backward+AdamW"):
                     opt.zero_grad()
                     loss.backward()
                     opt.step()
                 distributed.any_rank(False, dev)
-        times = time_steps(step, args.steps)
+        times = time_steps(step, args.steps, after_warmup=phases.totals.clear if phases else None)
         med = statistics.median(times)
         n_params = sum(p.numel() for p in model.parameters())
         if not info.is_main:
             continue
         launch = f"torchrun W={info.world_size}" if info.enabled else "plain"
         load_s = loader_seconds(args.data, stage, b, preset, args.steps) if args.data and stage != "ctramp" else 0.0
+        compiled = "" if stage == "ctramp" else (f" compile={compile_networks} "
+                                                 f"cache_prefill={preset.stage_train(stage).cache_prefill}")
         print(f"{launch:12s} {stage:16s} batch {b:3d} cells {preset.map_cells} bf16={args.bf16} "
-              f"channels_last={preset.channels_last}: median {med:.3f} s/step "
+              f"channels_last={preset.channels_last}{compiled}: median {med:.3f} s/step "
               f"(min {min(times):.3f}, {args.steps} runs), {n_params / 1e6:.2f} M params, "
               f"{b / (med + load_s):.1f} samples/s incl. data loading {load_s:.3f} s/batch, "
               f"10 min = {600 / (med + load_s):.0f} steps", flush=True)
         if stage != "ctramp":
-            print("    " + phases.report(args.steps + 2), flush=True)
+            print("    " + phases.report(args.steps), flush=True)   # the timed steps, warm-up (compile) excluded
     distributed.close()
 
 

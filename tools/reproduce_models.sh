@@ -52,3 +52,5 @@ $B/ctramp-eval-retrieval --model-dir models --data data/dataset_test --split tes
     --out results/retrieval.json
 $B/ctramp-benchmark --data data/dataset_test --split test --train-data data/dataset --model-dir models \
     --n-envs 200 --out results
+$B/ctramp-target-ceilings --data data/dataset_test --split test --model-dir models --n-envs 200 \
+    --out results/target_ceilings.md

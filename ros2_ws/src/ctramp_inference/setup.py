@@ -31,6 +31,7 @@ setup(
             "ctramp-predict = ctramp_inference.predict_cli:main",
             "ctramp-eval-retrieval = ctramp_inference.evaluation.retrieval:main",
             "ctramp-benchmark = ctramp_inference.evaluation.benchmark:main",
+            "ctramp-target-ceilings = ctramp_inference.evaluation.ceilings:main",
         ],
     },
 )

@@ -27,7 +27,7 @@ from ctramp_inference.models.prefill import prefill_channels
 from ctramp_inference.models.serialization import ModelLoadError
 from ctramp_inference.tokenizer import tokenize
 
-__all__ = ["MapPredictor", "Prediction", "ModelLoadError", "required_model_files"]
+__all__ = ["MapPredictor", "Prediction", "PredictedFields", "ModelLoadError", "required_model_files"]
 
 
 def required_model_files(method: str = DEFAULT_METHOD) -> list[str]:
@@ -41,6 +41,15 @@ class Prediction:
     obstacle_prob: np.ndarray   # (C, C) float32: network probability on unknown cells, 0/1 observed
     confidence: np.ndarray      # (C, C) float32 in [0, 1]: 1 observed, 0 not predicted
     predicted_mask: np.ndarray  # (C, C) bool: cells this prediction filled
+
+
+@dataclass
+class PredictedFields:
+    """What the network says about every cell, before ``combine_prediction``'s fill rule."""
+    obstacle_prob: np.ndarray          # (C, C) float32, calibrated offset applied
+    region_prob: np.ndarray            # (C, C) float32: probability the peer's map knows the cell
+    terrain_m: np.ndarray              # (C, C) float32 [m]
+    obstacle_top_m: np.ndarray | None  # (C, C) float32 [m] where the model learns it
 
 
 class MapPredictor:
@@ -77,8 +86,8 @@ class MapPredictor:
         return x.to(self.device), kwargs
 
     @torch.no_grad()
-    def predict(self, height: np.ndarray, peer_traj_xy: np.ndarray | None = None,
-                region_threshold: float | None = None) -> Prediction:
+    def fields(self, height: np.ndarray, peer_traj_xy: np.ndarray | None = None) -> "PredictedFields":
+        """The network's per-cell outputs at the input's resolution, before the fill rule."""
         height = np.asarray(height, dtype=np.float32)
         if height.ndim != 2 or height.shape[0] != height.shape[1] or height.shape[0] < 2:
             raise ValueError(f"height must be a square (C, C) array, got shape {height.shape}")
@@ -93,13 +102,18 @@ class MapPredictor:
         obstacle_prob = torch.sigmoid(out["obstacle_logit"][0] + self.cfg.obstacle_logit_offset).cpu().numpy()
         region_prob = torch.sigmoid(out["region_logit"][0]).cpu().numpy()
         terrain_m = out["terrain"][0].cpu().numpy() * HEIGHT_SCALE_M
-        obstacle_prob = np.clip(resample_field(obstacle_prob, cells_in), 0.0, 1.0)
-        region_prob = np.clip(resample_field(region_prob, cells_in), 0.0, 1.0)
-        terrain_m = resample_field(terrain_m, cells_in)
         top_m = None
         if "obstacle_top" in out:
             top_m = resample_field(out["obstacle_top"][0].cpu().numpy() * HEIGHT_SCALE_M, cells_in)
+        return PredictedFields(obstacle_prob=np.clip(resample_field(obstacle_prob, cells_in), 0.0, 1.0),
+                               region_prob=np.clip(resample_field(region_prob, cells_in), 0.0, 1.0),
+                               terrain_m=resample_field(terrain_m, cells_in), obstacle_top_m=top_m)
+
+    def predict(self, height: np.ndarray, peer_traj_xy: np.ndarray | None = None,
+                region_threshold: float | None = None) -> Prediction:
+        height = np.asarray(height, dtype=np.float32)
+        f = self.fields(height, peer_traj_xy)
         thr = self.region_threshold if region_threshold is None else region_threshold
-        h, obs, conf, mask = combine_prediction(height, obstacle_prob, region_prob, terrain_m, self.cfg, thr,
-                                                obstacle_top_m=top_m)
+        h, obs, conf, mask = combine_prediction(height, f.obstacle_prob, f.region_prob, f.terrain_m, self.cfg, thr,
+                                                obstacle_top_m=f.obstacle_top_m)
         return Prediction(height=h, obstacle_prob=obs, confidence=conf, predicted_mask=mask)

@@ -1,11 +1,14 @@
-"""ctramp-benchmark end to end on a tiny synthetic dataset in the dataset_format.md shard layout."""
+"""ctramp-benchmark and ctramp-target-ceilings end to end on a tiny synthetic dataset in the
+dataset_format.md shard layout."""
 import json
 import math
 
 import numpy as np
 import pytest
 
-from ctramp_inference.evaluation import benchmark, live
+from ctramp_inference.evaluation import benchmark, ceilings, live
+from ctramp_inference.models.bundle import save_ensemble
+from ctramp_inference.models.ensemble import EnsembleConfig, MapCompletionEnsemble
 
 C, SIZE_M, L = 32, 30.0, 40
 
@@ -183,3 +186,47 @@ def test_live_bag_metrics(tmp_path):
     assert (out / "live_metrics.png").stat().st_size > 0
     assert benchmark.main(["--live-bag", str(bag), "--out", str(out)]) == 0
     assert (out / "benchmark.md").read_text().count("## Live experiment") == 1
+
+# ----------------------------------------------------------------------------- ctramp-target-ceilings
+
+
+def test_ceilings_frontier_best_at_floor_and_env_means():
+    region = np.zeros((1, 8, 8), bool)
+    region[0, :, :4] = True
+    unknown = np.ones((1, 8, 8), bool)
+    score = np.tile(np.linspace(1.0, 0.0, 8), (8, 1))[None]     # high on the left, where the region is
+    rows = ceilings.region_frontier(list(score), list(unknown), list(region), np.array([7]),
+                                    thresholds=np.array([0.3, 0.5, 0.9]))
+    by_t = {t: (p, r, g) for t, p, r, g in rows}
+    assert by_t[0.5] == (1.0, 1.0, 0.5)                           # columns 0-3 exactly
+    assert by_t[0.3][0] < 0.85 and by_t[0.9][1] == 0.25            # too wide / too narrow
+    assert ceilings.best_at_floor(rows)[0] == 0.5
+    assert ceilings.best_at_floor([(0.5, 0.2, 1.0, 0.1)]) is None
+    # per-environment means first: env 1's two samples weigh as much as env 2's one
+    assert ceilings.env_mean(np.array([0.0, 1.0, 1.0]), np.array([1, 1, 2])) == 0.75
+    dens = ceilings.density_oracle(region[0], 1.0)
+    assert dens[0, 0] > 0.9 and dens[0, 7] < 0.01 and 0.3 < dens[0, 3] < 0.7
+
+
+def _models(model_dir):
+    for method in ("vae", "fill_residual"):
+        save_ensemble(MapCompletionEnsemble(EnsembleConfig(method=method, map_cells=32, widths=[8, 8, 8],
+                                                           latent_channels=8)), model_dir)
+
+
+def test_ceilings_cli_writes_the_report_and_refuses_bad_input(tmp_path, capsys):
+    data = tmp_path / "dataset"
+    data.mkdir()
+    write_dataset(data)
+    _models(tmp_path / "models")
+    out = tmp_path / "ceilings.md"
+    argv = ["--data", str(data), "--split", "test", "--model-dir", str(tmp_path / "models"),
+            "--samples-per-env", "2", "--out", str(out)]
+    assert ceilings.main(argv) == 0
+    md = out.read_text()
+    assert "6 samples from 3 environments" in md and "| model region head |" in md
+    assert md.count("| true region, local density at sigma") == len(ceilings.SIGMAS_CELLS)
+    assert "1.5x that" in md and "ranked by their true error" in md
+    assert ceilings.main(argv[:2] + ["--split", "val"] + argv[4:]) == 2
+    assert "no 'val' triplets" in capsys.readouterr().err
+    assert ceilings.main(argv[:5] + [str(tmp_path / "nowhere")] + argv[6:]) == 2

@@ -11,11 +11,13 @@ import torch
 import yaml
 
 from ctramp_inference.models.bundle import load_ensemble, required_files, save_ensemble
-from ctramp_inference.models.ensemble import EnsembleConfig, MapCompletionEnsemble, ensemble_loss, soft_dice_loss
-from ctramp_inference.models.prefill import FILL_RESIDUAL_CHANNELS, nearest_known_fill, prefill_channels
+from ctramp_inference.models.ensemble import (EnsembleConfig, MapCompletionEnsemble, ensemble_loss, soft_dice_loss,
+                                              supervised_cells)
+from ctramp_inference.models.prefill import (FILL_RESIDUAL_CHANNELS, nearest_known_fill, pack_prefill,
+                                             prefill_channels, unpack_prefill)
 from ctramp_inference.predictor import MapPredictor
 from ctramp_inference.training.configs import StageTrainConfig, tiny_preset
-from ctramp_inference.training.datasets import write_synthetic_dataset
+from ctramp_inference.training.datasets import TripletDataset, write_synthetic_dataset
 from ctramp_inference.training.train import _lr_at, main
 
 torch.set_num_threads(2)
@@ -85,6 +87,54 @@ def test_losses_dice_l1_and_obstacle_top():
         _cfg(terrain_loss="huber")
 
 
+def test_supervision_band_grows_the_region_and_scores_against_ground_truth():
+    h = _map()                                  # columns 0-9 known
+    target = np.full((32, 32), np.nan, np.float32)
+    target[:, 10:14] = 0.2                      # the peer revealed columns 10-13
+    gt = np.where(np.isnan(h), 0.3, h).astype(np.float32)
+    obstacle = np.zeros((32, 32), np.float32)
+    obstacle[:, 15] = 1                         # an obstacle just beyond what the peer saw
+    gt[:, 15] = 1.0
+    t = lambda a: torch.from_numpy(a)[None]
+    unknown, region = ~torch.isfinite(t(h)), ~torch.isfinite(t(h)) & torch.isfinite(t(target))
+    cells, use_gt = supervised_cells(unknown, region, t(gt), _cfg())
+    assert not use_gt and torch.equal(cells, region)               # default: the thesis's region
+    cfg = _cfg(supervision_band_m=2.0, obstacle_top_weight=1.0)    # 2 m = 2 cells of 0.94 m
+    cells, use_gt = supervised_cells(unknown, region, t(gt), cfg)
+    cols = torch.nonzero(cells[0].any(0)).flatten().tolist()
+    assert use_gt and cols == list(range(10, 16))                  # region 10-13 plus 2 cells, never known cells
+    x = torch.from_numpy(prefill_channels(h, np.zeros((0, 2)), 30.0))[None]
+    out = MapCompletionEnsemble(cfg).train()(x)
+    _, band = ensemble_loss(out, t(h), t(target), t(obstacle), cfg, t(gt))
+    _, thesis = ensemble_loss(out, t(h), t(target), t(obstacle), _cfg(obstacle_top_weight=1.0))
+    # heights come from the ground truth (0.3, pre-fill 0.1: L1 0.2), not the peer's map (0.2: 0.1)
+    assert band["terrain_mse"] == pytest.approx(0.2 ** 2, abs=1e-4)
+    assert thesis["terrain_mse"] == pytest.approx(0.1 ** 2, abs=1e-4)
+    assert band["obstacle_top_l1"] > 0 and thesis["obstacle_top_l1"] == 0   # only the band reaches the obstacle
+    with pytest.raises(ValueError, match="gt_height"):
+        ensemble_loss(out, t(h), t(target), t(obstacle), cfg)
+    with pytest.raises(ValueError, match="supervision_band_m"):
+        _cfg(supervision_band_m=float("nan"))
+
+
+def test_packed_prefill_round_trip_and_dataset_items(tmp_path):
+    h = _map()
+    traj = np.array([[20.0, 5.0], [20.0, 25.0]])
+    x = prefill_channels(h, traj, size_m=30.0)
+    y = unpack_prefill(h, *pack_prefill(x))
+    assert y.dtype == np.float32 and y.shape == x.shape
+    assert np.allclose(y, x, rtol=1e-3, atol=1e-4) and np.array_equal(y[[0, 1, 3, 6]], x[[0, 1, 3, 6]])
+    write_synthetic_dataset(tmp_path, n=4, cells=32, seed=2, max_steps=60)
+    exact, cached = TripletDataset(tmp_path, "train", prefill=True), TripletDataset(tmp_path, "train", prefill=True,
+                                                                                     cache_prefill=True)
+    traj = exact.peer_traj[1, :int(exact.peer_traj_len[1])]
+    fresh = prefill_channels(exact[1]["input_height"].numpy(), traj, exact.size_m)
+    assert np.array_equal(exact[1]["prefill"].numpy(), fresh)          # the shipped weights' inputs
+    assert np.allclose(cached[1]["prefill"].numpy(), fresh, rtol=1e-3, atol=1e-4)
+    assert cached._prefill_floats.dtype == np.float16 and exact._prefill_floats is None
+    assert exact[1]["gt_height"].shape == (32, 32) and torch.isfinite(exact[1]["gt_height"]).all()
+
+
 def test_soft_dice_perfect_and_empty():
     t = torch.zeros(2, 8, 8)
     t[0, 2:4, 2:4] = 1
@@ -124,8 +174,10 @@ def test_train_fill_residual_rounds_early_stop_and_resume(tmp_path):
     write_synthetic_dataset(data, n=10, cells=64, seed=5, max_steps=100)
     preset = tiny_preset(32).to_dict()
     preset["vae_train_overrides"] = {"fill_residual": {"val_every_steps": 1, "patience": 1, "lr": 0.0,
-                                                       "max_steps": 6, "epochs": 50, "calibrate": True}}
-    preset["ensemble_overrides"] = {"fill_residual": {"dice_weight": 1.0, "terrain_loss": "l1"}}
+                                                       "max_steps": 6, "epochs": 50, "calibrate": True,
+                                                       "cache_prefill": True}}
+    preset["ensemble_overrides"] = {"fill_residual": {"dice_weight": 1.0, "terrain_loss": "l1",
+                                                      "supervision_band_m": 1.0}}
     cfg = tmp_path / "p.yaml"
     cfg.write_text(yaml.safe_dump(preset))
     out = tmp_path / "run"
@@ -215,3 +267,21 @@ def test_calibrate_cli_rewrites_thresholds_and_refuses_test(tmp_path):
                         "--split", "test"])
     assert calibrate_main(["--model-dir", str(tmp_path / "nothing"), "--method", "fill_residual",
                            "--data", str(data)]) == 2
+
+
+@pytest.mark.slow
+def test_compiled_training_exports_plain_weights(tmp_path):
+    """compile: true trains through torch.compile, and the exported files load into an uncompiled model."""
+    data = tmp_path / "data"
+    write_synthetic_dataset(data, n=6, cells=32, seed=3, max_steps=60)
+    preset = tiny_preset(32).to_dict()
+    preset["vae_train_overrides"] = {"fill_residual": {"max_steps": 3, "epochs": 5, "compile": True,
+                                                       "cache_prefill": True}}
+    cfg = tmp_path / "p.yaml"
+    cfg.write_text(yaml.safe_dump(preset))
+    out = tmp_path / "run"
+    assert main(["--config", str(cfg), "--data", str(data), "--out", str(out), "--stage", "fill_residual"]) == 0
+    rows = list(csv.DictReader((out / "fill_residual" / "metrics.csv").open()))
+    assert rows and all(math.isfinite(float(r["train_loss"])) for r in rows)
+    model = load_ensemble(out / "models", "fill_residual")          # strict load: no _orig_mod. keys
+    assert not any("_orig_mod" in k for k in model.state_dict())

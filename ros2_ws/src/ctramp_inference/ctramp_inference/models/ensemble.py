@@ -20,7 +20,8 @@ Methods (``EnsembleConfig.method``):
   obstacle tops are learned (terrain + ``obstacle_height_m`` + residual), not a constant.
 
 Losses use the target region R = unknown in input_height & known in target_height (obstacle,
-terrain), and all unknown input cells (region head).
+terrain, against the peer's map as the thesis; with ``supervision_band_m`` > 0, R grown by that
+band and against the ground truth, ``supervised_cells``), and all unknown input cells (region head).
 
 Post-processing (numpy + OpenCV, ``combine_prediction``): obstacle probabilities are thresholded,
 cleaned with cv2.findContours (blobs under ``min_blob_area_m2`` dropped, the rest filled); cells
@@ -31,6 +32,7 @@ Confidence: 1 for observed cells; region_prob * max(p_obs, 1 - p_obs) for filled
 """
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 
 import cv2
@@ -76,6 +78,11 @@ class EnsembleSettings:
     # Obstacles sit off the peer's path, where the region head is least sure; 1.0 = off.
     obstacle_fill_prob: float = 0.5
     obstacle_region_threshold: float = 1.0
+    # Where the obstacle, terrain and obstacle-top losses apply: 0 = the peer-revealed region, against
+    # the peer's map (the thesis). > 0: also every unknown cell within this many metres of that region,
+    # all against the ground truth (gt_height, gt_obstacle): the fill rule fills such cells (the far
+    # side of an obstacle the peer only saw the front of), and the metrics score them against it.
+    supervision_band_m: float = 0.0
 
 
 @dataclass
@@ -92,6 +99,8 @@ class EnsembleConfig(EnsembleSettings):
         if not (0.0 < self.obstacle_fill_prob <= 1.0 and 0.0 <= self.obstacle_region_threshold <= 1.0):
             raise ValueError("obstacle_fill_prob must be in (0, 1] and obstacle_region_threshold in [0, 1], got "
                              f"{self.obstacle_fill_prob} and {self.obstacle_region_threshold}")
+        if not (math.isfinite(self.supervision_band_m) and self.supervision_band_m >= 0.0):
+            raise ValueError(f"supervision_band_m must be a finite number >= 0, got {self.supervision_band_m}")
         if self.terrain_loss not in TERRAIN_LOSSES:
             raise ValueError(f"terrain_loss must be one of {TERRAIN_LOSSES}, got {self.terrain_loss!r}")
         if isinstance(self.trajectory, dict):
@@ -174,29 +183,47 @@ class MapCompletionEnsemble(nn.Module):
                 "terrain": ter[:, 0].float(), "mu": (mu1, mu2), "logvar": (lv1, lv2)}
 
 
+def supervised_cells(unknown: torch.Tensor, region: torch.Tensor, gt_height: torch.Tensor | None,
+                     cfg: EnsembleConfig) -> tuple[torch.Tensor, bool]:
+    """(B, S, S) cells the obstacle/terrain losses cover, and whether they are scored against the
+    ground truth: the peer-revealed region, or with ``supervision_band_m`` > 0 also the unknown cells
+    within that distance of it (a square band: max-pooling the region)."""
+    if cfg.supervision_band_m <= 0:
+        return region, False
+    if gt_height is None:
+        raise ValueError("supervision_band_m > 0 needs the batch's gt_height")
+    r = int(round(cfg.supervision_band_m / (cfg.size_m / region.shape[-1])))
+    band = F.max_pool2d(region.float().unsqueeze(1), 2 * r + 1, stride=1, padding=r).squeeze(1) > 0.5
+    return band & unknown & torch.isfinite(gt_height), True
+
+
 def ensemble_loss(out: dict, input_height: torch.Tensor, target_height: torch.Tensor,
-                  gt_obstacle: torch.Tensor, cfg: EnsembleConfig) -> tuple[torch.Tensor, dict[str, float]]:
-    """Total loss and its parts. Heights (B, S, S) [m] NaN unknown; gt_obstacle (B, S, S) {0, 1}."""
+                  gt_obstacle: torch.Tensor, cfg: EnsembleConfig, gt_height: torch.Tensor | None = None
+                  ) -> tuple[torch.Tensor, dict[str, float]]:
+    """Total loss and its parts. Heights (B, S, S) [m] NaN unknown; gt_obstacle (B, S, S) {0, 1};
+    gt_height (the full ground truth) is needed when ``cfg.supervision_band_m`` > 0."""
     unknown = ~torch.isfinite(input_height)
     target_known = torch.isfinite(target_height)
     region = unknown & target_known  # (B, S, S) cells the peer revealed
+    cells, use_gt = supervised_cells(unknown, region, gt_height, cfg)
+    heights = gt_height if use_gt else target_height
     obstacle = gt_obstacle.float()
-    w = torch.where(obstacle > 0.5, cfg.obstacle_weight, 1.0) * region.float()
+    w = torch.where(obstacle > 0.5, cfg.obstacle_weight, 1.0) * cells.float()
     bce = F.binary_cross_entropy_with_logits(out["obstacle_logit"], obstacle, reduction="none")
     obstacle_loss = (w * bce).sum() / w.sum().clamp_min(1.0)
     parts: dict[str, float] = {"obstacle_wbce": float(obstacle_loss.detach())}
     if cfg.dice_weight > 0:
-        dice = soft_dice_loss(torch.sigmoid(out["obstacle_logit"]), obstacle, region)
+        dice = soft_dice_loss(torch.sigmoid(out["obstacle_logit"]), obstacle, cells)
         parts["obstacle_dice"] = float(dice.detach())
         obstacle_loss = obstacle_loss + cfg.dice_weight * dice
-    terrain_cells = (region & (obstacle < 0.5)).float()
-    target_scaled = torch.nan_to_num(target_height.float(), nan=0.0) / HEIGHT_SCALE_M
+    terrain_cells = (cells & (obstacle < 0.5)).float()
+    target_scaled = torch.nan_to_num(heights.float(), nan=0.0) / HEIGHT_SCALE_M
     err = out["terrain"] - target_scaled
     per_cell = err.abs() if cfg.terrain_loss == "l1" else err.pow(2)
     terrain_loss = (per_cell * terrain_cells).sum() / terrain_cells.sum().clamp_min(1.0)
     top_loss = torch.zeros((), device=terrain_loss.device)
     if cfg.obstacle_top_weight > 0 and "obstacle_top" in out:
-        top_cells = (region & (obstacle > 0.5)).float()
+        top_cells = (cells & (obstacle > 0.5)).float()
         top_loss = ((out["obstacle_top"] - target_scaled).abs() * top_cells).sum() / top_cells.sum().clamp_min(1.0)
         parts["obstacle_top_l1"] = float(top_loss.detach())
     region_bce = F.binary_cross_entropy_with_logits(out["region_logit"], target_known.float(), reduction="none")

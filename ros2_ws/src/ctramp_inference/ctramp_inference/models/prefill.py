@@ -80,3 +80,28 @@ def prefill_channels(height_m: np.ndarray, traj_xy: np.ndarray, size_m: float,
     out[5] = np.minimum(trajectory_distance_cells(traj_xy, h.shape, res) * res / DISTANCE_SCALE_M, 1.0)
     out[6] = rasterize_trajectory(traj_xy, cells, size_m)
     return out
+
+
+# The channels that need distance transforms, stored once per training sample (datasets.py): the
+# continuous ones as float16 (1e-3 relative, well under a millimetre of height), the 0/1 ones as uint8.
+CACHED_FLOAT_CHANNELS = (2, 4, 5)
+CACHED_FLAG_CHANNELS = (3, 6)
+
+
+def pack_prefill(channels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(7, S, S) from ``prefill_channels`` -> (float16 (3, S, S), uint8 (2, S, S)) to keep in memory;
+    channels 0 and 1 are rebuilt from the height map by ``unpack_prefill``."""
+    return (channels[list(CACHED_FLOAT_CHANNELS)].astype(np.float16),
+            channels[list(CACHED_FLAG_CHANNELS)].astype(np.uint8))
+
+
+def unpack_prefill(height_m: np.ndarray, floats: np.ndarray, flags: np.ndarray) -> np.ndarray:
+    """Inverse of ``pack_prefill`` given the same (S, S) height map -> (7, S, S) float32."""
+    h = np.asarray(height_m, dtype=np.float32)
+    known = np.isfinite(h)
+    out = np.empty((FILL_RESIDUAL_CHANNELS,) + h.shape, np.float32)
+    out[0] = np.where(known, h, 0.0) / HEIGHT_SCALE_M
+    out[1] = known
+    out[list(CACHED_FLOAT_CHANNELS)] = floats
+    out[list(CACHED_FLAG_CHANNELS)] = flags
+    return out

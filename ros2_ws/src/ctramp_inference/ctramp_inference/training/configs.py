@@ -38,6 +38,11 @@ class StageTrainConfig:
     val_samples: int = 0           # validate on a fixed evenly spaced subset of the val split (0: all)
     patience: int = 0              # stop after this many validations without a better val loss (0: off)
     calibrate: bool = False        # after training, set decision thresholds on val (training/calibration.py)
+    # Speed (fill_residual; bench_train_step.py): neither changes the model or its loss, but both change
+    # the float rounding, so a run with them is not bit-identical to one without.
+    compile: bool = False          # torch.compile the map networks in place (state_dict unchanged); ~30 s once
+    cache_prefill: bool = False    # compute the pre-fill channels once when the split loads (float16 / uint8,
+                                   # 128 KB per 128-cell sample) instead of in every batch
 
     def __post_init__(self) -> None:
         if self.schedule not in ("constant", "cosine"):

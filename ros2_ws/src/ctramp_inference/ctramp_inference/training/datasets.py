@@ -20,9 +20,11 @@ import cv2
 import numpy as np
 import torch
 from torch.utils.data import Dataset
+from tqdm import tqdm
 
 from ctramp_inference.models.inputs import rasterize_trajectory, resample_height, resample_mask
-from ctramp_inference.models.prefill import prefill_channels
+from ctramp_inference.models.prefill import (CACHED_FLAG_CHANNELS, CACHED_FLOAT_CHANNELS, pack_prefill,
+                                             prefill_channels, unpack_prefill)
 from ctramp_inference.tokenizer import tokenize
 
 SPLITS = ("train", "val", "test")
@@ -58,7 +60,7 @@ def _load_shards(dataset_dir: Path, shard_names: list[str], keys: tuple[str, ...
 
 def _resample_stack(maps: np.ndarray, cells: int) -> np.ndarray:
     if maps.shape[0] == 0 or maps.shape[-1] == cells:
-        return maps.astype(np.float16)
+        return maps.astype(np.float16, copy=False)
     return np.stack([resample_height(m.astype(np.float32), cells) for m in maps]).astype(np.float16)
 
 
@@ -86,14 +88,21 @@ def evenly_spaced_subset(ds: Dataset, n: int) -> Dataset:
 
 
 class TripletDataset(Dataset):
-    """Items: input_height, target_height (S, S) float32 NaN unknown [m], gt_obstacle (S, S) float32,
-    tokens, attention_mask (250,) int64, raster (S, S) float32 (rasterized peer trajectory), and
-    with ``prefill`` the fill_residual input ``prefill`` (7, S, S) (models/prefill.py)."""
+    """Items: input_height, target_height, gt_height (S, S) float32 NaN unknown [m], gt_obstacle
+    (S, S) float32, tokens, attention_mask (250,) int64, raster (S, S) float32 (rasterized peer
+    trajectory), and with ``prefill`` the fill_residual input ``prefill`` (7, S, S) (models/prefill.py).
 
-    KEYS = ("input_height", "target_height", "gt_obstacle", "peer_traj", "peer_traj_len")
+    With ``cache_prefill`` the pre-fills are computed once, when the split loads (``prefill_channels``
+    then ``pack_prefill``: 128 KB per 128 x 128 sample, 7 GB for 56,000, 80 s), not per batch: their
+    distance transforms were 12 % of a training step (benchmarks/bench_train_step.py). float16
+    rounds the continuous channels (1e-3 relative), so the cached inputs are close to, not
+    bit-identical with, the per-item float32 ones the shipped weights were trained on."""
+
+    KEYS = ("input_height", "target_height", "gt_height", "gt_obstacle", "peer_traj", "peer_traj_len")
 
     def __init__(self, dataset_dir: str | Path, split: str, cells: int | None = None,
-                 limit: int | None = None, prefill: bool = False, obstacle_threshold_m: float = 0.5) -> None:
+                 limit: int | None = None, prefill: bool = False, obstacle_threshold_m: float = 0.5,
+                 cache_prefill: bool = False) -> None:
         dataset_dir = Path(dataset_dir)
         self.size_m, self.cells, info = open_split(dataset_dir, split, cells)
         self.prefill, self.obstacle_threshold_m = prefill, obstacle_threshold_m
@@ -101,27 +110,47 @@ class TripletDataset(Dataset):
         n = data["input_height"].shape[0] if limit is None else min(limit, data["input_height"].shape[0])
         self.input_height = _resample_stack(data["input_height"][:n], self.cells)
         self.target_height = _resample_stack(data["target_height"][:n], self.cells)
+        self.gt_height = _resample_stack(data["gt_height"][:n], self.cells)
         self.gt_obstacle = np.stack([resample_mask(m, self.cells) for m in data["gt_obstacle"][:n]]) \
             if n else np.zeros((0, self.cells, self.cells), np.uint8)
         self.peer_traj = data["peer_traj"][:n]
         self.peer_traj_len = data["peer_traj_len"][:n]
         self.tokens, self.attention_mask = _tokenize_all(self.peer_traj, self.peer_traj_len, self.size_m)
+        self._prefill_floats = self._prefill_flags = None
+        del data   # the shards' arrays, before the pre-fill cache takes their place
+        if prefill and cache_prefill:
+            self._cache_prefill(f"{dataset_dir.name}/{split}")
+
+    def _cache_prefill(self, name: str) -> None:
+        n, s = len(self), self.cells
+        self._prefill_floats = np.empty((n, len(CACHED_FLOAT_CHANNELS), s, s), np.float16)
+        self._prefill_flags = np.empty((n, len(CACHED_FLAG_CHANNELS), s, s), np.uint8)
+        for i in tqdm(range(n), desc=f"pre-fills {name}", mininterval=10.0, disable=n < 2000):
+            channels = prefill_channels(self.input_height[i].astype(np.float32), self._trajectory(i),
+                                        self.size_m, self.obstacle_threshold_m)
+            self._prefill_floats[i], self._prefill_flags[i] = pack_prefill(channels)
+
+    def _trajectory(self, i: int) -> np.ndarray:
+        return self.peer_traj[i, :int(self.peer_traj_len[i])]
 
     def __len__(self) -> int:
         return self.input_height.shape[0]
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
-        traj = self.peer_traj[i, :int(self.peer_traj_len[i])]
+        traj = self._trajectory(i)
         height = self.input_height[i].astype(np.float32)
         item = {
             "input_height": torch.from_numpy(height),
             "target_height": torch.from_numpy(self.target_height[i].astype(np.float32)),
+            "gt_height": torch.from_numpy(self.gt_height[i].astype(np.float32)),
             "gt_obstacle": torch.from_numpy(self.gt_obstacle[i].astype(np.float32)),
             "tokens": torch.from_numpy(self.tokens[i]),
             "attention_mask": torch.from_numpy(self.attention_mask[i]),
             "raster": torch.from_numpy(rasterize_trajectory(traj, self.cells, self.size_m)),
         }
-        if self.prefill:
+        if self.prefill and self._prefill_floats is not None:
+            item["prefill"] = torch.from_numpy(unpack_prefill(height, self._prefill_floats[i], self._prefill_flags[i]))
+        elif self.prefill:
             item["prefill"] = torch.from_numpy(prefill_channels(height, traj, self.size_m, self.obstacle_threshold_m))
         return item
 

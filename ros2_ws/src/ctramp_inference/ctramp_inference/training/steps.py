@@ -49,6 +49,10 @@ def ensemble_inputs(batch: dict, method: str, device: torch.device) -> tuple[tor
     return x, kwargs
 
 
+def _gt_height(batch: dict, device: torch.device) -> torch.Tensor | None:
+    return batch["gt_height"].to(device) if "gt_height" in batch else None
+
+
 # ----------------------------------------------------------------------------- step functions
 
 def ctramp_step_loss(model: CTrAMP, batch: dict, device: torch.device, bf16: bool,
@@ -72,7 +76,7 @@ def ensemble_step_loss(model: MapCompletionEnsemble, batch: dict, device: torch.
     with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
         out = model(x, **kwargs)
     return ensemble_loss(out, batch["input_height"].to(device), batch["target_height"].to(device),
-                         batch["gt_obstacle"].to(device), cfg)
+                         batch["gt_obstacle"].to(device), cfg, _gt_height(batch, device))
 
 
 @torch.no_grad()
@@ -106,7 +110,7 @@ def validate_ensemble(model: MapCompletionEnsemble, val_ds: TripletDataset, devi
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
             out = model(x, **kwargs)
         loss, parts = ensemble_loss(out, batch["input_height"].to(device), batch["target_height"].to(device),
-                                    batch["gt_obstacle"].to(device), model.cfg)
+                                    batch["gt_obstacle"].to(device), model.cfg, _gt_height(batch, device))
         b = x.shape[0]
         for k, v in {"val_loss": float(loss), **{f"val_{k}": v for k, v in parts.items()}}.items():
             sums[k] = sums.get(k, 0.0) + v * b

@@ -100,15 +100,18 @@ def run_stage(stage: str, preset: PresetConfig, data_dir: Path, out_dir: Path, d
             if ctramp.cfg.trajectory != model.cfg.trajectory:
                 raise SystemExit(f"{model_dir / 'ctramp.json'}: trajectory encoder config differs from the preset's")
             model.trajectory_encoder.load_state_dict(ctramp.trajectory_encoder.state_dict())
-        train_ds = TripletDataset(data_dir, "train", preset.map_cells, limit=limit, prefill=model.cfg.joint,
-                                obstacle_threshold_m=model.cfg.observed_obstacle_threshold_m)
-        val_ds = TripletDataset(data_dir, "val", preset.map_cells, limit=limit, prefill=model.cfg.joint,
-                                obstacle_threshold_m=model.cfg.observed_obstacle_threshold_m)
+        kw = {"prefill": model.cfg.joint, "cache_prefill": tcfg.cache_prefill,
+              "obstacle_threshold_m": model.cfg.observed_obstacle_threshold_m}
+        train_ds = TripletDataset(data_dir, "train", preset.map_cells, limit=limit, **kw)
+        val_ds = TripletDataset(data_dir, "val", preset.map_cells, limit=limit, **kw)
     if len(train_ds) == 0:
         raise SystemExit(f"{data_dir}: the train split has no samples for stage {stage}")
     model.to(device)
     if preset.channels_last:   # NHWC conv weights (the map networks); the transformer is unchanged
         model.to(memory_format=torch.channels_last)
+    if tcfg.compile and stage != "ctramp":   # in place: saving and loading see the same state_dict
+        for network in model.networks().values():
+            network.compile()
     groups = param_groups(model, tcfg.weight_decay)
     optimizer = torch.optim.AdamW(groups, lr=tcfg.lr)
     shuffle_gen = torch.Generator()  # same seed on every rank: one order, split by RankSplitSampler
