@@ -5,6 +5,10 @@
 # Every step is seeded; CPU kernels make the result deterministic for a given machine and thread count,
 # except that the time-budgeted stages (the three thesis VAEs) stop after 14 min: their step count
 # depends on how fast the machine is and on what else runs (models/README.md gives the counts).
+# The environments themselves are the same bytes on every run only since generator version 2
+# (2026-12-18); the shipped weights were trained on version-1 bags, which could differ between two
+# runs of one seed, so this script now gives close but not identical weights (models/README.md,
+# "Reproducibility of the data").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST

@@ -3,4 +3,6 @@
 Modules: bag_types (rosbags typestore with ctramp_msgs), bag_writer (numpy -> CDR -> MCAP),
 episode (one environment in-process, no DDS), cli (``ctramp-generate-dataset``).
 """
-GENERATOR_VERSION = "ctramp-datagen-1"
+# Recorded in every DONE file. 2 (2026-12-18): exact distances (ctramp_navigation.distance), so a seed
+# gives the same bag on every run; bags of version 1 could differ between runs of one seed.
+GENERATOR_VERSION = "ctramp-datagen-2"

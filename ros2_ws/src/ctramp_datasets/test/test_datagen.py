@@ -172,3 +172,23 @@ def test_odom_noise_preset_makes_noisy_pose_data(tmp_path: Path) -> None:
     with pytest.raises(SystemExit) as exc:
         main(["--out", str(tmp_path / "x"), *args, "--odom-noise", "foo"])
     assert exc.value.code == 2
+
+
+@pytest.mark.slow  # two 60 s episodes, ~20 s
+def test_a_long_episode_is_reproducible_with_single_threaded_opencv(tmp_path: Path) -> None:
+    """Workers run OpenCV on one thread, where its exact distance transform used to vary in the
+    last bit between calls; on this seed that changed robot2's path within 60 s (ctramp_navigation.distance)."""
+    import cv2
+
+    from ctramp_datasets.cli import build_parser, config_from_args
+    from ctramp_datasets.episode import run_episode
+
+    cfg = config_from_args(build_parser().parse_args(["--out", "x", "--seeds", "0", "--sim-seconds", "60"]))
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        runs = [run_episode(1000002, tmp_path / f"run{k}", cfg) for k in range(2)]
+    finally:
+        cv2.setNumThreads(before)
+    assert runs[0].distance_m == runs[1].distance_m and runs[0].known_fraction == runs[1].known_fraction
+    assert read_bag(tmp_path / "run0") == read_bag(tmp_path / "run1")

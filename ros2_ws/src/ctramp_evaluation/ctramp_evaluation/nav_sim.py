@@ -14,13 +14,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-import cv2
 import numpy as np
 
 from ctramp_datasets.episode import _border_mask, _own_obstacle_grid, make_terrain, EpisodeConfig
 from ctramp_mapping.elevation_map import ElevationMap, ElevationMapConfig
 from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
 from ctramp_navigation.costmap import CostmapConfig
+from ctramp_navigation.distance import euclidean_distance_cells
 from ctramp_navigation.navigator import Navigator, NavigatorConfig
 from ctramp_navigation.prediction_costmap import PredictionCostConfig
 from ctramp_sim.lidar import LidarConfig
@@ -58,7 +58,7 @@ def clearance_to_obstacles_m(obstacle: np.ndarray, resolution_m: float) -> np.nd
     if not obstacle.any():
         return np.full(obstacle.shape, np.inf, np.float32)
     src = np.where(obstacle, 0, 255).astype(np.uint8)
-    return (cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * resolution_m
+    return (euclidean_distance_cells(src) * resolution_m
             - 0.5 * resolution_m).astype(np.float32)
 
 

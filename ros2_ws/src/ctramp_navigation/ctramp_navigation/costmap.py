@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from ctramp_common.constants import OBSTACLE_MIN_HEIGHT_M  # 0.6 m, the thesis's move_base value
+from ctramp_navigation.distance import euclidean_distance_cells
 
 
 @dataclass(frozen=True)
@@ -155,7 +156,7 @@ def build_costmap(obstacle: np.ndarray, resolution_m: float, cfg: CostmapConfig 
     if obstacle.any():
         # distance (in cells, centre to centre) to the nearest obstacle cell
         src = np.where(obstacle, 0, 255).astype(np.uint8)
-        dist_m = cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * resolution_m
+        dist_m = euclidean_distance_cells(src) * resolution_m
     else:
         dist_m = np.full(obstacle.shape, np.inf, np.float32)
     # an obstacle cell reaches half a cell beyond its centre

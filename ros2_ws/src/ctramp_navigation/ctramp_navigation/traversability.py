@@ -16,6 +16,7 @@ import numpy as np
 from typing import Protocol
 
 from ctramp_common.constants import OBSTACLE_MIN_HEIGHT_M
+from ctramp_navigation.distance import euclidean_distance_cells
 
 
 class Terrain(Protocol):
@@ -83,7 +84,7 @@ def free_mask(terrain: Terrain, cfg: TraversabilityConfig = TraversabilityConfig
     """bool[j, i]: cells whose centre is at least robot_radius_m from untraversable cells and the border."""
     blocked = untraversable_mask(terrain, cfg)
     # distanceTransform measures to the nearest zero pixel: zeros = blocked cells.
-    dist_m = cv2.distanceTransform((~blocked).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    dist_m = euclidean_distance_cells((~blocked).astype(np.uint8))
     dist_m = dist_m * terrain.resolution_m
     free = dist_m > cfg.robot_radius_m
     border = int(np.ceil(cfg.border_margin_m / terrain.resolution_m))
