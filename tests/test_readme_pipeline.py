@@ -99,7 +99,7 @@ def test_every_readme_tool_command_parses(monkeypatch) -> None:
 @pytest.mark.slow
 def test_readme_first_run_end_to_end(tmp_path: Path) -> None:
     from ctramp_datasets.cli import parse_seeds
-    from ctramp_inference.evaluation.benchmark import ALL_METHODS
+    from ctramp_inference.benchmark.cli import ALL_METHODS
     from ctramp_inference.models.bundle import load_ctramp
     from ctramp_inference.predictor import MapPredictor
     from ctramp_inference.training.configs import tiny_preset

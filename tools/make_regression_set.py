@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ctramp_inference.evaluation.benchmark import load_manifest, select_samples
+from ctramp_inference.benchmark.cli import load_manifest, select_samples
 
 ROOT = Path(__file__).resolve().parents[1]
 MAX_LEN = 512

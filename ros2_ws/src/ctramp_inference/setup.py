@@ -29,9 +29,9 @@ setup(
             "ctramp-train = ctramp_inference.training.train:main",
             "ctramp-calibrate = ctramp_inference.training.calibration:main",
             "ctramp-predict = ctramp_inference.predict_cli:main",
-            "ctramp-eval-retrieval = ctramp_inference.evaluation.retrieval:main",
-            "ctramp-benchmark = ctramp_inference.evaluation.benchmark:main",
-            "ctramp-target-ceilings = ctramp_inference.evaluation.ceilings:main",
+            "ctramp-eval-retrieval = ctramp_inference.benchmark.retrieval:main",
+            "ctramp-benchmark = ctramp_inference.benchmark.cli:main",
+            "ctramp-target-ceilings = ctramp_inference.benchmark.ceilings:main",
         ],
     },
 )

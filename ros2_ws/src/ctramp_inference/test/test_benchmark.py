@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from ctramp_inference.evaluation import benchmark, ceilings, live
+from ctramp_inference.benchmark import ceilings, live
+from ctramp_inference.benchmark import cli as benchmark
 from ctramp_inference.models.bundle import save_ensemble
 from ctramp_inference.models.ensemble import EnsembleConfig, MapCompletionEnsemble
 

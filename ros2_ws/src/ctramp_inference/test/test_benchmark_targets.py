@@ -7,7 +7,8 @@ import pytest
 
 from ctramp_inference import metrics as M
 from ctramp_inference.baselines import NearestFillPredictor, Prediction, nearest_known_fill
-from ctramp_inference.evaluation import analysis, benchmark, report
+from ctramp_inference.benchmark import analysis, report
+from ctramp_inference.benchmark import cli as benchmark
 from ctramp_inference.models.ensemble import METHODS
 
 C, SIZE_M = 16, 16.0   # 1 m cells

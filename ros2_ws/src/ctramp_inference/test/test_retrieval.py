@@ -5,7 +5,7 @@ import pytest
 import torch
 import yaml
 
-from ctramp_inference.evaluation.retrieval import fixed_pool, main, retrieval_metrics
+from ctramp_inference.benchmark.retrieval import fixed_pool, main, retrieval_metrics
 from ctramp_inference.training.configs import tiny_preset
 from ctramp_inference.training.datasets import write_synthetic_dataset
 from ctramp_inference.training.train import main as train_main

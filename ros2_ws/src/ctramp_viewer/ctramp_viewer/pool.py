@@ -4,7 +4,7 @@ Any directory in the shard format of docs/dataset_format.md works: one built by
 ``ctramp-viewer-pool`` in seconds, or a test set built from simulator bags by
 ``ctramp-build-dataset``. The pool is the split's pairs that are not sub-trajectories,
 cut to ``pool_size`` with the same seeded choice as ``ctramp-eval-retrieval``
-(ctramp_inference.evaluation.retrieval.fixed_pool), so both see the same maps.
+(ctramp_inference.benchmark.retrieval.fixed_pool), so both see the same maps.
 """
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ class MapPool:
 
 
 def _fixed_pool(n_available: int, pool_size: int, seed: int) -> np.ndarray:
-    from ctramp_inference.evaluation.retrieval import fixed_pool
+    from ctramp_inference.benchmark.retrieval import fixed_pool
 
     return fixed_pool(n_available, pool_size, seed)
 

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
-from ctramp_inference.evaluation.retrieval import embed_pairs, retrieval_metrics
+from ctramp_inference.benchmark.retrieval import embed_pairs, retrieval_metrics
 from ctramp_inference.models.clip import CTrAMP, CTrAMPConfig, clip_loss
 from ctramp_inference.models.ensemble import EnsembleConfig, EnsembleSettings, MapCompletionEnsemble, ensemble_loss
 from ctramp_inference.models.inputs import map_channels

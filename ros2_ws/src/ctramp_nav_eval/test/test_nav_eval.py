@@ -4,10 +4,10 @@ from dataclasses import replace
 
 import pytest
 
-from ctramp_evaluation import cli
-from ctramp_evaluation.goal_reaching import GoalConfig, run_goal_env
-from ctramp_evaluation.report import median_ci, write_report
-from ctramp_evaluation.team_exploration import ExploreConfig, run_explore, time_to_coverage
+from ctramp_nav_eval import cli
+from ctramp_nav_eval.goal_reaching import GoalConfig, run_goal_env
+from ctramp_nav_eval.report import median_ci, write_report
+from ctramp_nav_eval.team_exploration import ExploreConfig, run_explore, time_to_coverage
 
 SEED = 1_000_003
 

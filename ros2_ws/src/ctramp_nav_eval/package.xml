@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
-  <name>ctramp_evaluation</name>
+  <name>ctramp_nav_eval</name>
   <version>0.1.0</version>
   <description>Closed-loop experiments, headless and in-process (no DDS): goal reaching and team exploration with predicted maps against no prediction and against map sharing (ctramp-nav-eval).</description>
   <maintainer email="dev@ctramp-ros.invalid">CTrAMP-ROS developers</maintainer>

@@ -41,7 +41,7 @@ import numpy as np
 
 from ctramp_inference import metrics as M
 from ctramp_inference.baselines import NON_LEARNED, OraclePredictor, nearest_on_cells
-from ctramp_inference.evaluation.analysis import (NON_LEARNED_REFERENCES, mean_curves, per_env,  # noqa: F401
+from ctramp_inference.benchmark.analysis import (NON_LEARNED_REFERENCES, mean_curves, per_env,  # noqa: F401
                                                   same_cells_name, summarize, target_check)
 from ctramp_inference.models.ensemble import METHODS
 
@@ -293,7 +293,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if v < 1:
             print(f"ctramp-benchmark: {name} must be >= 1 (got {v})", file=sys.stderr)
             return 2
-    from ctramp_inference.evaluation import report
+    from ctramp_inference.benchmark import report
     if args.data is not None:
         try:
             manifest = load_manifest(args.data)
@@ -337,7 +337,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"target check ({check['default_method']}): {'PASS' if check['passed'] else 'FAIL'} "
               f"({check['reason']})")
     if args.live_bag is not None:
-        from ctramp_inference.evaluation import live
+        from ctramp_inference.benchmark import live
         try:
             series = live.live_metrics(live.read_live_bag(args.live_bag))
         except (FileNotFoundError, ValueError) as exc:

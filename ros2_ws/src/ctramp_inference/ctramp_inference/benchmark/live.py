@@ -212,7 +212,7 @@ def write_live_section(out: Path, series: dict[str, LiveSeries], bag: str, comma
                        png_name: str = "live_metrics.png") -> Path:
     """Write live_metrics.png + live.json and put the live section into benchmark.md."""
     import json
-    from ctramp_inference.evaluation.report import _jsonable, upsert_live_section
+    from ctramp_inference.benchmark.report import _jsonable, upsert_live_section
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plot_live(out / png_name, series)

@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ctramp_inference import metrics as M  # noqa: E402
-from ctramp_inference.evaluation.analysis import SAME_CELLS_METRICS, per_env, same_cells_comparison  # noqa: E402
+from ctramp_inference.benchmark.analysis import SAME_CELLS_METRICS, per_env, same_cells_comparison  # noqa: E402
 
 REPORT_NAME = "benchmark.md"
 LIVE_BEGIN, LIVE_END = "<!-- live:begin -->", "<!-- live:end -->"

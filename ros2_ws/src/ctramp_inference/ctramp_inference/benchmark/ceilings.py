@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 
 from ctramp_inference import metrics as M
-from ctramp_inference.evaluation import benchmark as B
+from ctramp_inference.benchmark import cli as B
 
 PRECISION_FLOOR = 0.85
 RECALL_TARGET = 0.65
@@ -118,7 +118,7 @@ def report(res: dict, command: str, default_name: str, baseline_name: str) -> st
         "# How far issue 13's region, information-gain and curve targets can be reached", "",
         f"Reproduce: `{command}`", "",
         f"{res['n_samples']} samples from {res['n_envs']} environments, the benchmark's selection; means over "
-        "environments. Definitions and why these bounds hold: ctramp_inference/evaluation/ceilings.py.", "",
+        "environments. Definitions and why these bounds hold: ctramp_inference/benchmark/ceilings.py.", "",
         f"## 1. Region recall at region precision >= {PRECISION_FLOOR:g} (target {RECALL_TARGET:g})", "",
         "| region score | best threshold | precision | recall | information gain |", "|---|---|---|---|---|"]
     for name, rows in res["frontiers"].items():

@@ -21,10 +21,10 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from ctramp_evaluation.goal_reaching import GoalConfig, run_goal_env
-from ctramp_evaluation.nav_sim import SimSettings
-from ctramp_evaluation.team_exploration import ExploreConfig, run_explore
-from ctramp_evaluation.variants import EXPLORE_VARIANTS, GOAL_VARIANTS
+from ctramp_nav_eval.goal_reaching import GoalConfig, run_goal_env
+from ctramp_nav_eval.nav_sim import SimSettings
+from ctramp_nav_eval.team_exploration import ExploreConfig, run_explore
+from ctramp_nav_eval.variants import EXPLORE_VARIANTS, GOAL_VARIANTS
 from ctramp_navigation.navigator_params import task_unknown_cost
 
 FIRST_TEST_SEED = 1_000_000
@@ -123,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
                 if error:
                     tqdm.write(f"{key}: {error}")
                 bar.update(1)
-    from ctramp_evaluation.report import write_report
+    from ctramp_nav_eval.report import write_report
     write_report(a.out, vars(a))
     return 0
 

@@ -25,8 +25,8 @@ from ctramp_navigation.planner import plan
 from ctramp_navigation.traversability import sample_points
 from ctramp_relay.wire import heightmap_bytes, peer_update_bytes
 from ctramp_sim.world import PhysicsConfig, SimWorld
-from ctramp_evaluation.nav_sim import SimRobot, SimSettings, clearance_to_obstacles_m, make_environment
-from ctramp_evaluation.variants import GOAL_VARIANTS, PredictionSource
+from ctramp_nav_eval.nav_sim import SimRobot, SimSettings, clearance_to_obstacles_m, make_environment
+from ctramp_nav_eval.variants import GOAL_VARIANTS, PredictionSource
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ from glob import glob
 
 from setuptools import find_packages, setup
 
-package_name = "ctramp_evaluation"
+package_name = "ctramp_nav_eval"
 
 setup(
     name=package_name,
@@ -24,7 +24,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "ctramp-nav-eval = ctramp_evaluation.cli:main",
+            "ctramp-nav-eval = ctramp_nav_eval.cli:main",
         ],
     },
 )

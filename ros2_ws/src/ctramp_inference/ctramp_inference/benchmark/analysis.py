@@ -2,7 +2,7 @@
 comparison and issue 13's target check.
 
 Shared by benchmark.py (which runs the methods) and report.py (which renders them); neither
-imports the other, so the evaluation package has no import cycle.
+imports the other, so the benchmark package has no import cycle.
 """
 from __future__ import annotations
 

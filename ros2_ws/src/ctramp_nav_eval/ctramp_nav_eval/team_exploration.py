@@ -30,8 +30,8 @@ from ctramp_relay.config import RadioConfig
 from ctramp_relay.network import RadioNetwork
 from ctramp_relay.wire import heightmap_bytes
 from ctramp_sim.world import PhysicsConfig, SimWorld
-from ctramp_evaluation.nav_sim import SimRobot, SimSettings, clearance_to_obstacles_m, make_environment
-from ctramp_evaluation.variants import EXPLORE_VARIANTS, PredictionSource
+from ctramp_nav_eval.nav_sim import SimRobot, SimSettings, clearance_to_obstacles_m, make_environment
+from ctramp_nav_eval.variants import EXPLORE_VARIANTS, PredictionSource
 
 
 @dataclass(frozen=True)
