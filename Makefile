@@ -1,5 +1,6 @@
 # Two commands set everything up on a fresh Debian 12 / Python 3.11 machine:
-#   make run    create .venv, install pinned deps, build ctramp_msgs, run the stack
+#   make run    install missing build tools, create .venv, install pinned deps, build the
+#               message packages, run the stack
 #   make test   the same set-up, then the whole test suite
 # Every step is idempotent: a second run skips what is already done.
 SHELL := /bin/bash
@@ -21,18 +22,32 @@ TORCH_PIN := $(shell grep -m1 '^torch==' requirements.txt)
 
 setup: $(VENV)/.pkgs-stamp msgs
 
-# What a fresh machine needs besides Python: cmake and a C/C++ compiler (ctramp_msgs is built
-# from source) and the venv module (Debian ships it apart). Names the Debian packages to install.
+# What a fresh machine needs besides Python: cmake and a C/C++ compiler (the message packages are
+# built from source) and the venv module (Debian ships it apart). Missing ones are installed with
+# apt-get (through sudo when not root), as `make chromium` does; INSTALL_TOOLS=0 only names them.
+INSTALL_TOOLS ?= 1
+define missing_tools
+missing=""; \
+command -v cmake >/dev/null || missing="$$missing cmake"; \
+{ command -v cc >/dev/null && command -v c++ >/dev/null; } || missing="$$missing build-essential"; \
+[ -n "$(PYTHON)" ] || missing="$$missing python3"; \
+[ -z "$(PYTHON)" ] || $(PYTHON) -c "import ensurepip, venv" 2>/dev/null || missing="$$missing python3-venv"
+endef
+
 check-tools:
-	@missing=""; \
-	command -v cmake >/dev/null || missing="$$missing cmake"; \
-	{ command -v cc >/dev/null && command -v c++ >/dev/null; } || missing="$$missing build-essential"; \
-	[ -n "$(PYTHON)" ] || missing="$$missing python3"; \
-	[ -z "$(PYTHON)" ] || $(PYTHON) -c "import ensurepip, venv" 2>/dev/null || \
-	  missing="$$missing python3-venv"; \
+	@$(missing_tools); \
+	if [ -n "$$missing" ] && [ "$(INSTALL_TOOLS)" = 1 ] && command -v apt-get >/dev/null; then \
+	  if [ "$$(id -u)" = 0 ]; then S=""; elif command -v sudo >/dev/null; then S=sudo; else S=none; fi; \
+	  if [ "$$S" != none ]; then \
+	    echo "installing missing build tools:$$missing"; \
+	    $$S apt-get update -q && DEBIAN_FRONTEND=noninteractive $$S apt-get install -y -q $$missing; \
+	    $(missing_tools); \
+	  fi; \
+	fi; \
 	if [ -n "$$missing" ]; then \
 	  echo "error: missing build tools; on Debian/Ubuntu install them with:"; \
-	  echo "  sudo apt-get install$$missing"; exit 1; fi
+	  echo "  sudo apt-get install$$missing"; \
+	  echo "(elsewhere: cmake, a C/C++ compiler and Python's venv module from your package manager)"; exit 1; fi
 
 $(PY): | check-tools
 	$(PYTHON) -m venv $(VENV)
