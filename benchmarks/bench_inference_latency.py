@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Latency from a peer trajectory arriving to /robot1/predicted_map published (issue 8).
+"""Latency from a peer trajectory arriving to /robot1/predicted_map published (target: <= 50 ms).
 
 Starts the inference node as its own process (like run_stack.py does), gives it a 256 x 256
 elevation map from a generated terrain (the left third observed), then sends growing peer

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Windowed prediction on maps of other sizes and origins (issue 17): the share of predicted
+"""Windowed prediction on maps of other sizes and origins: the share of predicted
 cells within 12 m of the peer's path on a 60 m map, the largest difference after a whole-cell
 shift, and the time of one windowed prediction (median of --runs) for a 30 m and a 60 m map.
 

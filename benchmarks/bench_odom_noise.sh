@@ -1,7 +1,8 @@
 #!/bin/bash
-# Prediction quality under each odometry noise preset (issue 17): for every preset, generate the
-# test environments with that pose noise, build the dataset, run ctramp-benchmark with the shipped
-# models, then print one table (the main table's metrics, mean [95% CI] over environments).
+# Prediction quality under each odometry noise preset (results/odom_noise.md): for every preset,
+# generate the test environments with that pose noise, build the dataset, run ctramp-benchmark
+# with the shipped models, then print one table (the main table's metrics, mean [95% CI] over
+# environments).
 #   benchmarks/bench_odom_noise.sh [SEEDS] [OUT]
 #   SEEDS: test seeds, default 1000000:1000200 (the 200 unseen test environments); OUT: runs/odom_noise
 # Each preset's 200 environments take about 16 minutes to generate on a quiet 2-core machine

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Real-time factor, CPU per process and prediction latency of the full stack (issues 8, 15).
+"""Real-time factor, CPU per process and prediction latency of the full stack (docs/performance.md).
 
 For every --robots count and --compose mode: runs `python run_stack.py` (sim locked to real
 time) for --seconds after --warmup, and reports

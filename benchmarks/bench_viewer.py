@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The viewer's three targets (issue 18), medians printed with the CPU model.
+"""The viewer's three targets (latency, CPU, retrieval time), medians printed with the CPU model.
 
 1. latency: ctramp_viewer.demo_publisher publishes 2 robots' maps at 2 Hz, each stamped with the
    wall clock at publication; a headless Chromium page on ctramp-viewer records when each map

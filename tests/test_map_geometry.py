@@ -1,4 +1,4 @@
-"""Issue 17 targets with the shipped weights: a map shifted by whole cells with its trajectory
+"""Map geometry with the shipped weights: a map shifted by whole cells with its trajectory
 gives the same prediction shifted (within 1e-4 m), and a 60 m map gets its predictions along the
 peer's path (>= 80 % of predicted cells within 12 m of it)."""
 from pathlib import Path

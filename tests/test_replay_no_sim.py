@@ -1,4 +1,4 @@
-"""Real-robot swap (issue 8): with no sim running, a recorded bag's odom and points are replayed
+"""Real-robot swap: with no sim running, a recorded bag's odom and points are replayed
 into the mapping, relay and inference nodes, which build maps and predict from them."""
 import numpy as np
 import pytest

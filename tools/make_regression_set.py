@@ -5,7 +5,7 @@
 One triplet from each of the first ``--n-envs`` test environments (sorted seeds, picked with
 ``--seed`` exactly as ctramp-benchmark picks them), float16 heights, compressed: a few MB.
 tests/test_model_regression.py predicts these with the shipped default model and fails when it
-falls below the floors of issue 13 (region precision, terrain MAE against a nearest fill of the
+falls below the acceptance targets' floors (region precision, terrain MAE against a nearest fill of the
 same cells). Environments are unseen by every shipped model (test split).
 """
 from __future__ import annotations

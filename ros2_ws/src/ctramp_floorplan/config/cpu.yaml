@@ -1,9 +1,9 @@
 # cpu: the Shrestha et al. baseline sized for this 2-core CPU (data ~5-25 min, by load; training <= 60 min).
 # Differences from config/paper.yaml: half-width network (16/32/64; the latent stays 16x16x20),
-# bf16 autocast (AMX), a 60-minute training budget (issue 20's limit), ~6,000 training crops from
-# 240 plans instead of 1.5 M crops, and obstacle-weighted BCE (weight 3 on obstacle cells, as the
-# thesis's obstacle VAE; obstacles are ~10% of the unknown target cells). Optimizer, lr, weight
-# decay, batch and KL weight are the paper's.
+# bf16 autocast (AMX), a 60-minute training budget (the time this CPU is given to train it), ~6,000
+# training crops from 240 plans instead of 1.5 M crops, and obstacle-weighted BCE (weight 3 on
+# obstacle cells, as the thesis's obstacle VAE; obstacles are ~10% of the unknown target cells).
+# Optimizer, lr, weight decay, batch and KL weight are the paper's.
 name: cpu
 seed: 0
 generator:

@@ -147,7 +147,7 @@ def write_report(path: Path, results: dict, manifest: dict, args: argparse.Names
         "Baseline VAE, 95% bootstrap CI over plans: " + "; ".join(
             f"{k.replace('_', ' ')} {_pct(mci['unknown'][k][0])}-{_pct(mci['unknown'][k][1])} (unknown), "
             f"{_pct(mci['target'][k][0])}-{_pct(mci['target'][k][1])} (target)" for k in KEYS) + ".", "",
-        "## Targets (issue 20: the paper's KTH figures)", "",
+        "## Targets: the paper's KTH figures", "",
         *[line for scoring, title in (("target", "Target-mask scoring"), ("unknown", "Unknown-cell scoring"))
           for name in results["methods"] if name in CHECKED
           for line in (f"{title}, " + _checks(results, scoring, name)[0], "", *_checks(results, scoring, name)[1:], "")],

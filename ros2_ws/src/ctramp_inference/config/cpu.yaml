@@ -44,7 +44,7 @@ vae_train_overrides:
   fill_residual: {lr: 2.0e-3, schedule: cosine, warmup_steps: 100, max_steps: 6000, min_lr_frac: 0.05,
                   val_every_steps: 250, val_samples: 1024, patience: 4, epochs: 100, max_minutes: 52.0,
                   calibrate: true}
-# Faster by 1.4x per step in ctramp-train, same recipe otherwise (models/README.md, session 8): add
+# Faster by 1.4x per step in ctramp-train, same recipe otherwise (models/README.md, "Training speed"): add
 # "compile: true, cache_prefill: true" to the fill_residual line above in a copy of this file and
 # pass --config that copy. Left off here because the shipped weights were trained without them and
 # tools/reproduce_models.sh reproduces those bit for bit.

@@ -94,7 +94,7 @@ def test_benchmark_end_to_end(tmp_path):
     assert s["corridor"]["region_precision"]["mean"] > s["nearest"]["region_precision"]["mean"]
     assert len([r for r in res["rows"] if r["method"] == "telea"]) == 6
     md = (out / "benchmark.md").read_text()
-    assert "Target check (issue 13), default model `vae_cl`: FAIL" in md and "ctramp-benchmark --data" in md
+    assert "Acceptance targets, default model `vae_cl`: FAIL" in md and "ctramp-benchmark --data" in md
     assert "not evaluable (vae_cl, nearest_same_cells[vae_cl] did not run)" in md
     assert f"{s['nearest']['information_gain']['mean']:.3f}" in md
     assert f"{s['corridor']['accuracy']['mean']:.3f}" in md

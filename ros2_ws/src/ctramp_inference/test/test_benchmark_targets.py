@@ -1,4 +1,4 @@
-"""ctramp-benchmark's nearest_same_cells reference, best-per-column marking and issue 13's target check."""
+"""ctramp-benchmark's nearest_same_cells reference, best-per-column marking and acceptance targets."""
 import json
 from types import SimpleNamespace
 

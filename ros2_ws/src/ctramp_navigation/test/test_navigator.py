@@ -294,7 +294,7 @@ def test_navigator_drives_jackal_in_sim_world_to_sampled_waypoints(map_mode):
 
 def test_unchanged_map_is_checked_against_the_plan_once(monkeypatch):
     """A map update that does not block the path costs one costmap build, not one per control
-    tick until min_replan_interval_s has passed (issue 15: work repeated when nothing changed)."""
+    tick until min_replan_interval_s has passed (docs/performance.md, change 3)."""
     cfg = NavigatorConfig(min_replan_interval_s=5.0, replan_period_s=100.0)
     nav = Navigator(cfg)
     grid = np.zeros((60, 60), np.int8)

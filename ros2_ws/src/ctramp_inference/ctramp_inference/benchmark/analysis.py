@@ -1,5 +1,5 @@
 """Benchmark statistics: per-environment means, bootstrap summaries, the nearest_same_cells
-comparison and issue 13's target check.
+comparison and the check of the acceptance targets (docs/targets.md).
 
 Shared by benchmark.py (which runs the methods) and report.py (which renders them); neither
 imports the other, so the benchmark package has no import cycle.
@@ -16,7 +16,7 @@ NON_LEARNED_REFERENCES = ("corridor", "nearest", "telea")   # oracle is an upper
 SAME_CELLS = "nearest_same_cells"
 SAME_CELLS_METRICS = ("terrain_mae_m", "obstacle_iou", "accuracy_predicted")
 DEFAULT_PREFERENCE = ("fill_residual", "vae_cl")   # --default-method when not given
-TARGETS = {   # issue 13, section "Targets"
+TARGETS = {   # the acceptance targets, docs/targets.md
     "obstacle_iou_margin": 0.10,          # default's obstacle IoU >= its nearest_same_cells' + this
     "obstacle_iou_min": 0.40,
     "region_precision_min": 0.85,
@@ -93,7 +93,7 @@ def _at_least(value: float, required: float) -> bool:
 def target_check(result: Any, summary: dict[str, Any], default_method: Optional[str] = None,
                  curve_tol: float = 0.0, seed: int = 0,
                  targets: Optional[dict[str, float]] = None) -> dict[str, Any]:
-    """Issue 13's targets for the default model on the cells it predicts (see TARGETS).
+    """The acceptance targets for the default model on the cells it predicts (see TARGETS).
 
     Each criterion holds the numbers it was decided on, a one-line ``summary`` and ``passed``;
     one whose methods did not run is ``evaluable: False`` and fails. Decisions use the means over

@@ -1,4 +1,6 @@
-"""How far issue 13's region, information-gain and curve targets are reachable at all on a split.
+"""How far the acceptance targets for region recall, information gain and the accuracy curve can be reached.
+
+The targets are listed in docs/targets.md; this reports the bounds on one split.
 
     ctramp-target-ceilings --data data/dataset_test --split test --model-dir models --n-envs 200 \
         --out results/target_ceilings.md
@@ -13,7 +15,7 @@ averaged per environment as it averages:
    the best any spatially smooth predictor can do at that sharpness; its recall at the precision
    floor is printed for several sigmas beside the model's own region head (thresholds swept).
 2. **Information gain.** I = recall x |region| / (precision x |map|): at the precision floor, the
-   information gain the issue asks for (1.5x the baseline VAE's) needs the recall printed here.
+   information gain the target asks for (1.5x the baseline VAE's) needs the recall printed here.
 3. **Accuracy-information-gain curve.** The default's curve against the baseline VAE's when the
    default's predicted cells are ranked by their *true* error (an oracle confidence): no
    confidence over the same cells and heights can do better, so a negative margin here means the
@@ -115,7 +117,8 @@ def run(samples: Sequence[B.Sample], default, baseline) -> dict:
 def report(res: dict, command: str, default_name: str, baseline_name: str) -> str:
     need_gain = INFO_GAIN_RATIO_TARGET * res["baseline_information_gain"]
     lines = [
-        "# How far issue 13's region, information-gain and curve targets can be reached", "",
+        "# How far the acceptance targets for region recall, information gain and the accuracy curve "
+        "can be reached", "",
         f"Reproduce: `{command}`", "",
         f"{res['n_samples']} samples from {res['n_envs']} environments, the benchmark's selection; means over "
         "environments. Definitions and why these bounds hold: ctramp_inference/benchmark/ceilings.py.", "",

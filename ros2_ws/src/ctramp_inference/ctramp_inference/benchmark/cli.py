@@ -17,8 +17,9 @@ methods as "missing" rows instead.
 
 Every learned method M also gets a ``nearest_same_cells[M]`` row: the nearest-known-height fill
 kept only on the cells M predicted for the same sample (no extra network call), so M's heights,
-obstacles and accuracy are compared with a plain fill of exactly those cells. The target check is
-issue 13's, for ``--default-method`` (fill_residual when it ran, else vae_cl).
+obstacles and accuracy are compared with a plain fill of exactly those cells. The report checks
+the acceptance targets (docs/targets.md) for ``--default-method`` (fill_residual when it ran, else
+vae_cl).
 
 Every method sees the same test-split triplets (``--samples-per-env`` per environment, picked with
 ``--seed``); environments are the first ``--n-envs`` test seeds of the manifest in sorted order, and

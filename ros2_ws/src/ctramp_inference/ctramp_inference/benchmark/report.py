@@ -136,10 +136,10 @@ def same_cells_table(result: Any, summary: dict[str, Any], seed: int = 0) -> str
 
 
 def target_section(check: dict[str, Any]) -> str:
-    """Issue 13's targets for the default model, one PASS/FAIL line with its numbers each."""
+    """The acceptance targets for the default model, one PASS/FAIL line with its numbers each."""
     verdict = "PASS" if check["passed"] else "FAIL"
     d, ref = check["default_method"], check["reference"]
-    out = [f"**Target check (issue 13), default model `{d}`: {verdict}** ({check['reason']})", "",
+    out = [f"**Acceptance targets, default model `{d}`: {verdict}** ({check['reason']})", "",
            f"On the cells `{d}` predicts, against `{ref}` (the nearest fill of exactly those cells) "
            "and the baseline `vae`; decided on the means over environments, paired differences "
            "(method - other) with 95% intervals in brackets.", ""]

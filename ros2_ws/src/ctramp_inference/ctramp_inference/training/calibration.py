@@ -10,12 +10,13 @@ after a stage trains, the exported best-val model is run over the val subset and
    >= ``obstacle_fill_prob``) whose region probability exceeds the lower ``obstacle_region_threshold``
    (1.0 = off). Obstacles stand off the peer's path, where the region head is least sure, so a
    region cut alone leaves most of them out. Of every setting (joint part off included) that keeps
-   region precision >= ``min_region_precision`` (0.86: issue 13's floor 0.85 plus about the CI
-   half-width on 40 environments), the one closest to meeting issue 13's other two targets wins:
-   the highest min(region recall / 0.65, obstacle IoU over the filled cells / 0.40), by the
-   benchmark's definitions; when none reaches the floor, the region cut with the highest F1 alone.
+   region precision >= ``min_region_precision`` (0.86: the acceptance targets' floor 0.85 plus about
+   the CI half-width on 40 environments), the one closest to meeting the region-recall and
+   obstacle-IoU targets wins: the highest min(region recall / 0.65, obstacle IoU over the filled
+   cells / 0.40), by the benchmark's definitions; when none reaches the floor, the region cut with
+   the highest F1 alone.
 IoU, precision and recall are means over samples by default (``averaging='per_sample'``), because
-the benchmark and issue 13's targets average per environment: pooled counts weigh the large maps
+the benchmark and the acceptance targets average per environment: pooled counts weigh the large maps
 of long runs and pick a cut that suits them, not the typical map. Pooled figures stay in the sweep.
 Everything is evaluated on whole maps with the deployed rule; the sweep is written beside the
 run's metrics and the chosen values into the model's ensemble.json. Nothing here sees the test split.
@@ -36,12 +37,12 @@ REGION_GRID = np.round(np.arange(0.05, 0.96, 0.05), 2)
 FILL_PROB_GRID = (0.5, 0.6, 0.7, 0.8)
 FILL_REGION_GRID = (0.5, 0.45, 0.4, 0.35, 0.3, 0.25, 0.2, 0.15, 0.1)
 FILL_THRESHOLD_MIN = 0.3                 # region thresholds below this fill too much to be worth a sweep
-# What the fill rule aims at (issue 13's targets, per environment): the chosen setting is the one
-# closest to meeting both, max of min(recall / 0.65, IoU / 0.40), at the precision floor.
+# What the fill rule aims at (acceptance targets, docs/targets.md, per environment): the chosen one is
+# the setting closest to meeting both, max of min(recall / 0.65, IoU / 0.40), at the precision floor.
 TARGET_REGION_RECALL = 0.65
 TARGET_OBSTACLE_IOU = 0.40
 AVERAGING = ("per_sample", "pooled")
-DEFAULT_MIN_REGION_PRECISION = 0.86      # issue 13's 0.85 floor + 0.01, about the half-width of the
+DEFAULT_MIN_REGION_PRECISION = 0.86      # the targets' 0.85 floor + 0.01, about the half-width of the
                                          # 95% CI of the per-environment mean precision on 40 envs
 
 
