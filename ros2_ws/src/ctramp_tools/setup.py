@@ -27,6 +27,7 @@ setup(
             "ctramp-record = ctramp_tools.recorder:main",
             "ctramp-topic = ctramp_tools.topic_cli:main",
             "ctramp-play = ctramp_tools.player:main",
+            "ctramp-bag-reindex = ctramp_tools.bag_reindex:main",
         ],
     },
 )

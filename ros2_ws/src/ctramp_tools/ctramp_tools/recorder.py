@@ -11,7 +11,8 @@ subscription QoS matches the publishers (transient_local when they all offer it,
 they all are). On SIGINT / SIGTERM the messages already received are written and every bag is
 closed with its metadata.yaml. Splits go to ``<output>_1``, ``<output>_2``, ... (by default every
 60 s): each split is closed (MCAP summary + metadata.yaml) when the next one opens, so a SIGKILL
-leaves every split but the last readable (README "Recording datasets" on recovering the last).
+leaves every split but the last readable, and ``ctramp-bag-reindex <output>`` recovers the last
+up to its last complete chunk (docs/recording.md).
 """
 from __future__ import annotations
 
@@ -28,6 +29,8 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from ctramp_common.bag_types import ctramp_typestore, ensure_type
+from ctramp_common.diagnostics import OK, WARN, NodeHealth
+from ctramp_common.diagnostics_publisher import DiagnosticsPublisher
 from ctramp_tools.bag_sequence import BagSequence, SplitConfig
 from ctramp_tools.ros_graph import (HIDDEN_DEFAULT_EXCLUDES, StopFlag, matched_subscription_qos,
                                         message_class, publisher_qos, to_rosbags_qos)
@@ -48,6 +51,9 @@ class BagRecorder(Node):
         self._subs: dict[str, object] = {}
         self._skipped: set[str] = set()
         self.received = 0
+        # health on /diagnostics; the message rate comes from the count (no per-message cost)
+        self.diag = DiagnosticsPublisher(self, "recorder", "recorder", on_report=self._report_health)
+        self._counted_at: tuple[float, int] | None = None   # (wall, received) at the last report
         self.discover()
         self.create_timer(discovery_period_s, self.discover)
         if status_period_s > 0:
@@ -89,6 +95,18 @@ class BagRecorder(Node):
         self.received += 1
         self.bags.write(topic, self.get_clock().now().nanoseconds, data)
 
+    def _report_health(self, health: NodeHealth) -> None:
+        now, last = time.monotonic(), self._counted_at
+        self._counted_at = (now, self.received)
+        health.set("messages.received", self.received)
+        health.set("messages.written", self.bags.message_count)
+        if last is not None and now > last[0]:
+            health.set("messages.rate_hz", round((self.received - last[1]) / (now - last[0]), 1))
+        health.set("topics", len(self._subs))
+        health.set("topics_not_recorded", len(self._skipped), WARN if self._skipped else OK,
+                   f"not recording {len(self._skipped)} topic(s): type not installed")
+        health.set("bags", ", ".join(str(path) for path in self.bags.paths))
+
     def _status(self) -> None:
         self.get_logger().info(f"status: {self.received} messages")
 
@@ -103,8 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="bag directory (default rosbag2_<date>-<time>)")
     p.add_argument("--max-bag-size", type=int, default=0, help="split after this many bytes (0 = never)")
     p.add_argument("--max-bag-duration", type=float, default=60.0,
-                   help="split after this many seconds (default 60; 0 = never). A recorder killed with "
-                        "SIGKILL loses at most the split being written; every closed one is complete")
+                   help="split after this many seconds (default 60; 0 = never). After a SIGKILL every "
+                        "closed split is complete; ctramp-bag-reindex recovers the open one up to its "
+                        "last complete chunk")
     p.add_argument("--discovery-period", type=float, default=1.0, help="seconds between topic discovery passes")
     p.add_argument("--status-period", type=float, default=0.0, help="log the message count every N s (0 = off)")
     p.add_argument("--compress", action="store_true", help="zstd-compress MCAP chunks")
