@@ -2,9 +2,15 @@
 
     .venv/bin/python benchmarks/bench_mapping.py            # medians over 200 runs
     .venv/bin/python benchmarks/bench_mapping.py --runs 50
+    .venv/bin/python benchmarks/bench_mapping.py --rolling  # + fusion into a rolling map, side by side
 
 Scan: 5,760 points (16 rings x 360, like a VLP-16) cast onto a gently rolling plane with a few
 boxes, from a sensor moving across the map, so every run fuses into an already-populated map.
+Rolling (--rolling): the same scans into a robot-centric map (ElevationMapConfig.rolling) from a
+sensor driving on in a straight line at 0.1 m per scan (1 m/s at 10 Hz), so the map re-centres
+every ~30 scans; printed with the median, the mean (the shifts are amortised into it) and the
+median of the scans that shifted the map, beside the same scans from the same map-relative poses
+fused into a fixed map (the same points land in the map, so the difference is what rolling adds).
 Layers: elevation -> /map heightmap encoding, obstacle layer (local-ground min filter), and the
 HeightMap + two OccupancyGrid messages (building only; serialisation happens in rclpy publish).
 """
@@ -59,6 +65,32 @@ def bench_fuse(cells: int, size_m: float, runs: int) -> float:
     return median_ms(one, runs)
 
 
+def bench_fuse_rolling(cells: int, size_m: float, runs: int) -> tuple[float, float, float, int, float, float]:
+    """(median, mean, median of the shifting scans) [ms], the number of shifts, and the (median,
+    mean) [ms] of the same scans from the same map-relative poses into a fixed map."""
+    rng = np.random.default_rng(0)
+    emap = ElevationMap(ElevationMapConfig(size_m=size_m, cells=cells, rolling=True))
+    fixed = ElevationMap(ElevationMapConfig(size_m=size_m, cells=cells))
+    scans = [synthetic_scan(rng) for _ in range(8)]
+    times, shift_times, fixed_times = [], [], []
+    for k in range(10 + runs):
+        r = quat_to_rotation(yaw_to_quat(0.01 * k))
+        t = np.array([size_m / 2 + k * 0.1, size_m / 2, 0.42])
+        t0 = time.perf_counter()
+        stats = emap.fuse(scans[k % len(scans)], r, t, k * 0.1)
+        t1 = time.perf_counter()
+        fixed.fuse(scans[k % len(scans)], r, t - (*emap.origin_xy_m, 0.0), k * 0.1)
+        t2 = time.perf_counter()
+        if k >= 10:
+            times.append((t1 - t0) * 1e3)
+            fixed_times.append((t2 - t1) * 1e3)
+            if stats.shift_ij != (0, 0):
+                shift_times.append(times[-1])
+    return (statistics.median(times), statistics.fmean(times),
+            statistics.median(shift_times) if shift_times else float("nan"), len(shift_times),
+            statistics.median(fixed_times), statistics.fmean(fixed_times))
+
+
 def bench_layers(cells: int, size_m: float, runs: int) -> float:
     from ctramp_common.conversions import heightmap_to_msg, occupancy_grid_msg
 
@@ -80,9 +112,16 @@ def bench_layers(cells: int, size_m: float, runs: int) -> float:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=200)
+    parser.add_argument("--rolling", action="store_true", help="also fuse into a rolling (robot-centric) map")
     args = parser.parse_args(argv)
     for cells, size_m in ((128, 15.0), (256, 30.0)):
         print(f"fuse 5760-point scan into {cells}x{cells}: median {bench_fuse(cells, size_m, args.runs):.3f} ms")
+        if args.rolling:
+            med, mean, shifting, n, fixed, fixed_mean = bench_fuse_rolling(cells, size_m, args.runs)
+            print(f"fuse 5760-point scan into {cells}x{cells} rolling: median {med:.3f} ms, mean {mean:.3f} ms, "
+                  f"{n} shifts: median {shifting:.3f} ms; same poses into a fixed map: median {fixed:.3f} ms, "
+                  f"mean {fixed_mean:.3f} ms (rolling adds {med - fixed:+.3f} ms median, "
+                  f"{mean - fixed_mean:+.3f} ms mean)")
     for cells, size_m in ((128, 15.0), (256, 30.0)):
         print(f"layers + 3 messages {cells}x{cells}: median {bench_layers(cells, size_m, args.runs):.3f} ms")
 

@@ -1,7 +1,9 @@
 """The live status line of run_stack.py: sim time, real-time factor, each robot's explored
 fraction, predictions made and the last information gain (thesis eq. 3.2, I = (P_N - H_N) / E_N),
 and the team's coverage (cells any robot observed, after the explorer's gap closing:
-ctramp_navigation.frontiers.explored_mask) with each robot's frontiers reached (task explore)."""
+ctramp_navigation.frontiers.explored_mask) with each robot's frontiers reached (task explore).
+Each map is placed in the map frame by its origin, which a rolling map moves with its robot
+(team_explored_fraction)."""
 from __future__ import annotations
 
 import json
@@ -11,6 +13,7 @@ import numpy as np
 import rclpy
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from ctramp_common.grid_shift import cell_offset
 from ctramp_common.node_runtime import make_executor
 from ctramp_common.qos import STATUS_QOS
 from ctramp_navigation.frontiers import explored_mask
@@ -25,6 +28,45 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 def _known_cells(msg: OccupancyGrid) -> np.ndarray:
     """Flat bool mask of the grid's cells that hold a value (-1 = unknown)."""
     return np.frombuffer(msg.data, dtype=np.int8) >= 0
+
+
+def team_explored_fraction(grids: list[tuple[np.ndarray, tuple[float, float]]], resolution_m: float
+                           ) -> float | None:
+    """Share of the cells of the robots' map squares that any robot observed (gap-closed).
+
+    ``grids``: (known mask [j, i], origin xy) per robot. Squares are placed by their origins on the
+    first one's lattice (a rolling map moves by whole cells; one off that lattice is left out).
+    Overlapping squares are merged (known cells OR-ed, each cell counted once), so maps of one
+    fixed geometry give the share of their union; squares apart are counted each on its own.
+    """
+    if not grids or resolution_m <= 0:
+        return None
+    placed = []   # (mask, i0, j0) in cells of the first origin
+    for mask, origin in grids:
+        d = cell_offset(grids[0][1], origin, resolution_m)
+        if d is not None:
+            placed.append((mask, d[0], d[1]))
+
+    def overlap(a: tuple, b: tuple) -> bool:
+        return (a[1] < b[1] + b[0].shape[1] and b[1] < a[1] + a[0].shape[1]
+                and a[2] < b[2] + b[0].shape[0] and b[2] < a[2] + a[0].shape[0])
+
+    clusters: list[list[tuple]] = []
+    for item in placed:
+        joined = [c for c in clusters if any(overlap(item, other) for other in c)]
+        clusters = [c for c in clusters if c not in joined] + [sum(joined, []) + [item]]
+    explored = cells = 0
+    for cluster in clusters:
+        i0, j0 = min(m[1] for m in cluster), min(m[2] for m in cluster)
+        shape = (max(m[2] + m[0].shape[0] for m in cluster) - j0, max(m[1] + m[0].shape[1] for m in cluster) - i0)
+        known, covered = np.zeros(shape, bool), np.zeros(shape, bool)
+        for mask, i, j in cluster:
+            window = (slice(j - j0, j - j0 + mask.shape[0]), slice(i - i0, i - i0 + mask.shape[1]))
+            known[window] |= mask
+            covered[window] = True
+        explored += int(np.count_nonzero(explored_mask(known, resolution_m) & covered))
+        cells += int(np.count_nonzero(covered))
+    return explored / cells if cells else None
 
 
 class StatusMonitor:
@@ -42,6 +84,7 @@ class StatusMonitor:
         self.predictions: dict[str, int] = {r: 0 for r in self.robots}
         self.info_gain: dict[str, float | None] = {r: None for r in self.robots}
         self.known_masks: dict[str, np.ndarray] = {}
+        self.map_origins: dict[str, tuple[float, float]] = {}   # a rolling map's moves between messages
         self.resolution_m = 0.0
         self.goal_status: dict[str, dict] = {}
         if use_sim_time:
@@ -70,6 +113,7 @@ class StatusMonitor:
         self.total[robot] = int(width * height)
         if known.size == width * height:
             self.known_masks[robot] = known.reshape(height, width)
+            self.map_origins[robot] = (msg.info.origin.position.x, msg.info.origin.position.y)
             self.resolution_m = float(msg.info.resolution)
 
     def _on_goal_status(self, robot: str, msg: String) -> None:
@@ -79,11 +123,9 @@ class StatusMonitor:
             pass
 
     def team_coverage(self) -> float | None:
-        """Fraction of the map any robot has observed (gap-closed); None before the first map."""
-        masks = [m for m in self.known_masks.values() if m.shape == next(iter(self.known_masks.values())).shape]
-        if not masks or self.resolution_m <= 0:
-            return None
-        return float(explored_mask(np.logical_or.reduce(masks), self.resolution_m).mean())
+        """Fraction of the maps any robot has observed (gap-closed); None before the first map."""
+        grids = [(mask, self.map_origins.get(r, (0.0, 0.0))) for r, mask in sorted(self.known_masks.items())]
+        return team_explored_fraction(grids, self.resolution_m)
 
     def exploration_done(self, coverage_goal: float) -> str:
         """Why a team exploration is over ('' while it goes on)."""

@@ -15,7 +15,8 @@ def test_parameter_tables_are_current():
 
 
 PROFILE_WORDS = {"MAP_QOS": "latched", "SENSOR_QOS": "sensor data", "ODOM_QOS": "odom",
-                 "PEER_QOS": "peer", "STATUS_QOS": "status", None: "default"}
+                 "PEER_QOS": "peer", "STATUS_QOS": "status", "TF_QOS": "tf", "TF_STATIC_QOS": "tf static",
+                 "DIAGNOSTICS_QOS": "diagnostics", None: "default"}
 
 
 def _rows(text: str, begin: str, end: str | None = None) -> list[list[str]]:

@@ -26,6 +26,7 @@ NODE_MODULES = {
     "ctramp_tools.recorder": ("pybullet", "torch"),
     "ctramp_tools.player": ("pybullet", "torch"),
     "ctramp_tools.topic_cli": ("pybullet", "torch"),
+    "ctramp_tools.bag_reindex": ("pybullet", "torch", "rclpy"),
 }
 
 

@@ -13,9 +13,10 @@ ROSDEP_KEYS = {
     "numpy": "python3-numpy", "cv2": "python3-opencv", "yaml": "python3-yaml", "tqdm": "python3-tqdm",
     "matplotlib": "python3-matplotlib", "rosbags": "python3-rosbags-pip", "torch": "python3-torch-pip",
     "safetensors": "python3-safetensors-pip", "pybullet": "python3-pybullet-pip",
+    "mcap": "python3-mcap-pip", "zstandard": "python3-zstandard",
 }
 ROS_PACKAGES = {"rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "std_srvs", "geometry_msgs",
-                "nav_msgs", "sensor_msgs", "rosgraph_msgs", "diagnostic_msgs", "ctramp_msgs"}
+                "nav_msgs", "sensor_msgs", "rosgraph_msgs", "diagnostic_msgs", "ctramp_msgs", "tf2_msgs"}
 ALL_PACKAGES = sorted(p.parent.name for p in SRC.glob("ctramp_*/setup.py"))
 
 

@@ -240,6 +240,31 @@ def string_cases(topic: str, now_s: float, rng: np.random.Generator) -> list[tup
             ("huge", String(data="x" * 100_000)), ("control characters", String(data="\x00\x1b[2J"))]
 
 
+def tf_cases(topic: str, now_s: float, rng: np.random.Generator) -> list[tuple[str, Any]]:
+    """/tf and /tf_static: bad values on a robot's own edges, unknown frames, many transforms."""
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+
+    def tf(parent="robot1/base_link", child="robot1/lidar", t=(0.0, 0.0, 0.2), q=(0.0, 0.0, 0.0, 1.0),
+           stamp=now_s) -> TFMessage:
+        msg = TransformStamped()
+        _header(msg, parent, stamp)
+        msg.child_frame_id = child
+        tr, rot = msg.transform.translation, msg.transform.rotation
+        tr.x, tr.y, tr.z = t
+        rot.x, rot.y, rot.z, rot.w = q
+        return TFMessage(transforms=[msg])
+
+    nan, inf = float("nan"), float("inf")
+    many = TFMessage(transforms=[tf(f"frame{k}", f"child{k}").transforms[0] for k in range(500)])
+    return [("nan translation", tf(t=(nan, 0.0, 0.2))), ("inf translation", tf(t=(inf, 0.0, 0.2))),
+            ("nan quaternion", tf(q=(0.0, nan, 0.0, 1.0))), ("zero quaternion", tf(q=(0.0, 0.0, 0.0, 0.0))),
+            ("non-unit quaternion", tf(q=(0.0, 0.0, 0.0, 2.0))), ("huge translation", tf(t=(1.0e30, 0.0, 0.0))),
+            ("far mount", tf(t=(100.0, 0.0, 0.2))), ("unknown robot", tf("robot99/base_link", "robot99/lidar")),
+            ("empty frames", tf("", "")), ("stamp future", tf(stamp=now_s + FUTURE_AHEAD_S)),
+            ("odom edge nan", tf("map", "robot1/odom", t=(nan, nan, nan))), ("many transforms", many)]
+
+
 GENERATORS: dict[str, Callable[[str, float, np.random.Generator], list[tuple[str, Any]]]] = {
     "sensor_msgs/msg/PointCloud2": pointcloud_cases,
     "nav_msgs/msg/Odometry": odometry_cases,
@@ -249,6 +274,7 @@ GENERATORS: dict[str, Callable[[str, float, np.random.Generator], list[tuple[str
     "ctramp_msgs/msg/PeerTrajectoryUpdate": peer_update_cases,
     "geometry_msgs/msg/Twist": twist_cases,
     "std_msgs/msg/String": string_cases,
+    "tf2_msgs/msg/TFMessage": tf_cases,
 }
 
 

@@ -4,19 +4,25 @@
 Each node class is constructed in-process (default parameters, from the repository root so the
 inference node finds models/) with Node.declare_parameter, create_publisher,
 create_subscription and create_service wrapped, so that every declared parameter (name,
-default, description) and every endpoint the node's own code makes (name, type, QoS) is
+default, description, and from its descriptor whether it is live or read-only and the values it
+takes) and every endpoint the node's own code makes (name, type, QoS) is
 recorded; rclpy's internal endpoints (/rosout, parameter services) are left out. Construction
 may then fail (a node that needs a model or a world) without losing what was recorded.
-`--check` exits 1 when the document is out of date (used by tests/test_interfaces_doc.py).
+The same records go to each node package's interface.json (what the node's --help prints) and
+to the tables of each package README (tools/package_docs.py).
+`--check` exits 1 when any of these is out of date (used by tests/test_interfaces_doc.py).
 """
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import os
 import sys
 from pathlib import Path
-from typing import Callable
+from typing import Callable, NamedTuple
+
+import package_docs   # tools/package_docs.py, beside this script
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
@@ -42,7 +48,8 @@ def qos_text(qos) -> str:
 
     from ctramp_common import qos as project_qos
 
-    named = next((n for n in ("MAP_QOS", "SENSOR_QOS", "ODOM_QOS", "PEER_QOS", "STATUS_QOS")
+    named = next((n for n in ("MAP_QOS", "SENSOR_QOS", "ODOM_QOS", "PEER_QOS", "STATUS_QOS", "TF_QOS",
+                              "TF_STATIC_QOS", "TF_STATIC_LISTENER_QOS", "DIAGNOSTICS_QOS")
                   if getattr(project_qos, n) is qos), None)   # the very object, not an equal default
     if isinstance(qos, int):
         qos = QoSProfile(depth=qos)
@@ -89,20 +96,40 @@ def collect_endpoints() -> tuple[list[tuple[str, str, str, str]], Callable[[], N
     return records, restore
 
 
-def collect(module: str, cls_name: str) -> tuple[list[tuple[str, str, str]], list[tuple[str, str, str, str]]]:
+class ParamRecord(NamedTuple):
+    """One declared parameter as its ParameterDescriptor tells it."""
+    name: str
+    default: str
+    changes: str       # "live" (ros2 param set checks and applies it) or "read-only"
+    allowed: str       # its range or choices in words; "" = any value of its type
+    description: str
+
+
+def allowed_text(d) -> str:
+    """A descriptor's constraints in words: additional_constraints, else its declared range."""
+    if d.additional_constraints:
+        return d.additional_constraints
+    r = (list(d.floating_point_range) + list(d.integer_range))[:1]
+    return f"in [{r[0].from_value:g}, {r[0].to_value:g}]" if r else ""
+
+
+@functools.cache   # docs/interfaces.md and the package files share one construction per node
+def collect(module: str, cls_name: str) -> tuple[list[ParamRecord], list[tuple[str, str, str, str]]]:
     import rclpy
     from rclpy.node import Node
+    from rcl_interfaces.msg import ParameterDescriptor
     from rclpy.parameter import Parameter
 
-    records: list[tuple[str, str, str]] = []
+    records: list[ParamRecord] = []
     original = Node.declare_parameter
     endpoints, restore = collect_endpoints()
 
     def recording(self, name, value=None, descriptor=None, ignore_override=False):
         if name not in ("use_sim_time", "start_type_description_service"):
-            desc = descriptor.description if descriptor is not None else ""
+            d = descriptor if descriptor is not None else ParameterDescriptor()
             shown = f"(unset {value.name.lower()})" if isinstance(value, Parameter.Type) else repr(value)
-            records.append((name, shown, desc))
+            records.append(ParamRecord(name, shown, "read-only" if d.read_only else "live", allowed_text(d),
+                                       d.description))
         return original(self, name, value, descriptor, ignore_override)
 
     Node.declare_parameter = recording
@@ -127,9 +154,11 @@ def render() -> tuple[str, str]:
     out, eps = [BEGIN, ""], [EP_BEGIN, ""]
     for module, cls_name, title in NODES:
         rows, endpoints = collect(module, cls_name)
-        out += [f"### {title}: `{module}`", "", "| parameter | default | description |", "|---|---|---|"]
-        for name, default, desc in rows:
-            out.append(f"| `{name}` | `{default}` | {desc.replace('|', '/')} |")
+        out += [f"### {title}: `{module}`", "", "| parameter | default | changes | allowed | description |",
+                "|---|---|---|---|---|"]
+        for r in rows:
+            out.append(f"| `{r.name}` | `{r.default}` | {r.changes} | {r.allowed.replace('|', '/')} | "
+                       f"{r.description.replace('|', '/')} |")
         out += ["", "Also `use_sim_time` (bool, default False; run_stack.py sets it with the sim).", ""]
         eps += [f"### {title}: `{module}`", "", "| endpoint | name | type | QoS |", "|---|---|---|---|"]
         eps += [f"| {kind} | `{name}` | {typ} | {qos} |" for kind, name, typ, qos in endpoints]
@@ -153,12 +182,20 @@ def main(argv: list[str] | None = None) -> int:
     text = DOC.read_text()
     params, endpoints = render()
     new = _replace(_replace(text, BEGIN, END, params), EP_BEGIN, EP_END, endpoints)
+    try:
+        files = {DOC: new, **package_docs.outputs(NODES, collect)}
+    except ValueError as exc:
+        print(f"error: {exc}")
+        return 1
+    stale = [path for path, body in files.items() if not path.exists() or path.read_text() != body]
     if args.check:
-        if new != text:
-            print("docs/interfaces.md parameter or endpoint tables are out of date: run tools/gen_interfaces.py")
+        if stale:
+            print("out of date (run tools/gen_interfaces.py): "
+                  + ", ".join(str(path.relative_to(ROOT)) for path in stale))
             return 1
         return 0
-    DOC.write_text(new)
+    for path in stale:
+        path.write_text(files[path])
     return 0
 
 

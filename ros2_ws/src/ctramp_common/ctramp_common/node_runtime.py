@@ -15,7 +15,9 @@ Exit codes: 0 clean stop, 2 configuration error at start-up (bad parameter, miss
 corrupt model file, unknown CTRAMP_EXECUTOR) — run_stack.py never restarts a node that exits with 2; 1 a callback raised.
 
 ``run_nodes`` spins several nodes in one process on one executor (ctramp_common.container,
-run_stack.py --compose); ``run_node`` is the one-node case every node's ``main()`` uses.
+run_stack.py --compose); ``run_node`` is the one-node case every node's ``main()`` uses. It
+answers ``-h``/``--help`` (outside ``--ros-args``) from the package's generated interface.json
+(ctramp_common.node_help) without building the node, and exits 0.
 """
 from __future__ import annotations
 
@@ -34,6 +36,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from ctramp_common.constants import DEFAULT_EXECUTOR, EXECUTOR_ENV, EXECUTORS
+from ctramp_common.node_help import help_requested, node_help
 
 CONFIG_ERROR_EXIT = 2
 
@@ -48,9 +51,29 @@ class NodeEntry:
 
 
 def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None,
-             config_errors: tuple[type[BaseException], ...] = ()) -> int:
-    """Construct the node with ``factory`` and spin it until SIGINT/SIGTERM; return the exit code."""
+             config_errors: tuple[type[BaseException], ...] | Callable[[], tuple[type[BaseException], ...]] = ()
+             ) -> int:
+    """Construct the node with ``factory`` and spin it until SIGINT/SIGTERM; return the exit code.
+
+    With -h/--help among the non-ROS arguments, print the node's help (``name`` is the
+    executable) and return 0. ``config_errors`` may be a function returning the tuple, for
+    exception types whose module is slow to import (torch): it is called after the help check."""
+    if help_requested(args):
+        sys.stdout.write(node_help(_defining_module(factory), name))
+        return 0
+    if callable(config_errors):
+        try:
+            config_errors = config_errors()
+        except KeyboardInterrupt:   # stopped (SIGINT) before the node existed: a clean stop, not a traceback
+            return 0
     return run_nodes([NodeEntry(name, factory, config_errors)], args)
+
+
+def _defining_module(factory: Callable[[], Node]) -> str:
+    """The import name of the module defining factory (its real name when run as ``python -m``)."""
+    module = sys.modules.get(getattr(factory, "__module__", ""))
+    spec = getattr(module, "__spec__", None)
+    return spec.name if spec is not None else getattr(factory, "__module__", "")
 
 
 def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_name: str | None = None,

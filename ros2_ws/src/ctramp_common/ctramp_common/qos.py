@@ -9,6 +9,11 @@
   odometry reliably and would receive nothing from a best-effort publisher.
 - Peer trajectory updates: reliable, volatile, depth 50 (the relay resends what is lost).
 - Status strings: reliable + transient_local, depth 10 (the last few transitions).
+- /diagnostics: reliable, volatile, depth 10 (as diagnostic_updater; 1 Hz, the newest counts).
+- /tf and /tf_static: tf2's own profiles (tf2_ros TransformBroadcaster: reliable, volatile,
+  depth 100; StaticTransformBroadcaster: reliable, transient_local, depth 1; its static listener:
+  transient_local, depth 100, so the latched message of every static broadcaster arrives), so
+  tf2 listeners, RViz and Foxglove match them.
 """
 from __future__ import annotations
 
@@ -25,5 +30,15 @@ PEER_QOS = QoSProfile(depth=50, history=HistoryPolicy.KEEP_LAST, reliability=Rel
 STATUS_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_QOS = QoSProfile(depth=10)
+DIAGNOSTICS_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.VOLATILE)
+TF_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE)
+TF_STATIC_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+TF_STATIC_LISTENER_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
+                                    reliability=ReliabilityPolicy.RELIABLE,
+                                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-__all__ = ["CLOCK_QOS", "MAP_QOS", "ODOM_QOS", "PEER_QOS", "SENSOR_QOS", "STATUS_QOS", "TRAJECTORY_QOS"]
+__all__ = ["CLOCK_QOS", "DIAGNOSTICS_QOS", "MAP_QOS", "ODOM_QOS", "PEER_QOS", "SENSOR_QOS", "STATUS_QOS",
+           "TF_QOS", "TF_STATIC_QOS", "TF_STATIC_LISTENER_QOS", "TRAJECTORY_QOS"]

@@ -22,6 +22,7 @@ from ctramp_common.bag_types import (HEIGHTMAP, OCCUPANCY_GRID, ODOMETRY, POINTC
                                           TRAJECTORY, ctramp_typestore)
 
 ROSBAG2_VERSION = 9
+STRING = "std_msgs/msg/String"
 _ZERO = QosTime(0, 0)
 _INFINITE = QosTime(2147483647, 4294967295)
 
@@ -215,6 +216,10 @@ class BagWriter:
                        linear_xyz=(0.0, 0.0, 0.0), angular_xyz=(0.0, 0.0, 0.0)) -> None:
         self.write(topic, ODOMETRY, self.make.odometry(robot_id, stamp_s, position_xyz, quat_xyzw,
                                                        linear_xyz, angular_xyz), stamp_s, RELIABLE_QOS)
+
+    def write_string(self, topic: str, text: str, stamp_s: float) -> None:
+        """A std_msgs/String, latched (MAP_QOS): e.g. /world/config, the episode's world as JSON."""
+        self.write(topic, STRING, self.typestore.types[STRING](data=text), stamp_s, MAP_QOS)
 
     def write_points(self, topic: str, points_xyz: np.ndarray, stamp_s: float, frame_id: str) -> None:
         self.write(topic, POINTCLOUD2, self.make.pointcloud(points_xyz, stamp_s, frame_id), stamp_s, SENSOR_QOS)

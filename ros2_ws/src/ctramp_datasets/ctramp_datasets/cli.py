@@ -4,11 +4,20 @@
     ctramp-generate-dataset --out data/bags_test --seeds 1000000:1000020     # held-out test seeds
     ctramp-generate-dataset --out /tmp/bags --seeds 0:3 --sim-seconds 20 --cells 128   # quick look
     ctramp-generate-dataset --out /shared/bags --seeds 0:2000 --ray HEAD:6379   # on a Ray cluster
+    ctramp-generate-dataset --out data/bags_rand --seeds 0:100 --randomize terrain,obstacles,lidar,speed
+    ctramp-generate-dataset --out data/bags_rand --seeds 0:100 --world-config world.yaml --dem-file survey.npy
 
 Each environment goes to <out>/env_<seed:06d>/ (a rosbag2 directory) and gets a DONE file
 (json) when complete. A rerun skips environments with DONE and regenerates the others
 (a partial directory from an interrupted run is removed first). Same seed + options = same bag,
 whichever engine runs it: the local process pool (--workers) or Ray tasks (--ray, see ray_runner).
+
+Randomised worlds and sensors (ctramp_sim.world_draw; docs/training.md): --randomize names the groups
+drawn per environment at their default ranges, --world-config gives ranges in a YAML file, --dem-file
+adds real elevation models to the terrain families. Each environment's draw is in its bag
+(/world/config), its DONE file and the dataset manifest; such bags are generator version 3. Without
+these options every bag is today's world, as before. A value out of range or an unusable elevation
+model is an error (exit 2) naming it.
 """
 from __future__ import annotations
 
@@ -22,7 +31,7 @@ import sys
 import time
 from pathlib import Path
 
-from ctramp_datasets import GENERATOR_VERSION
+from ctramp_datasets import generator_version
 
 DONE_NAME = "DONE"
 THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
@@ -85,7 +94,7 @@ def generate_one(args: tuple) -> dict:
         shutil.rmtree(path)
     try:
         result = run_episode(seed, path, cfg)
-        done = dict(result.to_json(), generator_version=GENERATOR_VERSION,
+        done = dict(result.to_json(), generator_version=generator_version(cfg.randomization is not None),
                     bag_bytes=sum(f.stat().st_size for f in path.iterdir() if f.is_file()))
         tmp = path / (DONE_NAME + ".tmp")
         tmp.write_text(json.dumps(done, indent=1))
@@ -127,6 +136,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--odom-noise", default="none", metavar="PRESET",
                    help="pose noise: none, jackal-wheel or bad (ctramp_sim/odom_noise_presets.py); the "
                         "robots map and share trajectories from their noisy odometry")
+    p.add_argument("--randomize", metavar="GROUPS", default=None,
+                   help="randomise these groups per environment at their default ranges: a comma list of "
+                        "terrain, obstacles, lidar, speed (or 'all'); default: today's world")
+    p.add_argument("--world-config", type=Path, metavar="FILE.yaml", default=None,
+                   help="randomisation ranges per group (ctramp_sim/world_draw.py; docs/training.md); combines "
+                        "with --randomize (the file's settings win for a group in both)")
+    p.add_argument("--dem-file", action="append", default=[], metavar="FILE",
+                   help="real elevation model (.npy/.png + .json sidecar, metres) to crop as terrain family "
+                        "'dem'; repeatable; implies randomising the terrain")
     p.add_argument("--no-compress", action="store_true", help="uncompressed MCAP chunks")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
@@ -142,9 +160,39 @@ def config_from_args(opts: argparse.Namespace):
         lidar_rate_hz=opts.lidar_rate_hz, lidar_horizontal_steps=opts.lidar_steps,
         snapshot_period_s=opts.snapshot_period, odom_rate_hz=opts.odom_rate_hz,
         costmap_source=opts.costmap, physics_hz=opts.physics_hz, with_points=opts.with_points,
-        with_variance=opts.with_variance, compress=not opts.no_compress, odom_noise=opts.odom_noise)
+        with_variance=opts.with_variance, compress=not opts.no_compress, odom_noise=opts.odom_noise,
+        randomization=randomization_from_args(opts))
     cfg.validate()
     return cfg
+
+
+def randomization_from_args(opts: argparse.Namespace):
+    """The RandomizationSpec of --randomize / --world-config / --dem-file, None without them.
+    ValueError (world_options.OptionError) names a bad value and its range; every elevation model
+    is read once here, so an unusable one is refused before any environment starts."""
+    from ctramp_sim.terrain_families import dem_crop_cells
+    from ctramp_sim.terrain_files import read_heights
+    from ctramp_sim.world_draw import RandomizationSpec
+
+    spec = RandomizationSpec.from_groups(opts.randomize) if opts.randomize else None
+    if opts.world_config is not None:
+        from_file = RandomizationSpec.from_yaml(opts.world_config)
+        spec = from_file if spec is None else spec.merged(from_file)
+    if opts.dem_file:
+        groups = dict(spec.groups) if spec is not None else {}
+        terrain = dict(groups.get("terrain", {}))
+        terrain["dem_files"] = tuple(terrain.get("dem_files", ())) + tuple(opts.dem_file)
+        groups["terrain"] = terrain
+        spec = RandomizationSpec(groups)
+    if spec is None:
+        return None
+    for path in spec.groups.get("terrain", {}).get("dem_files", ()):
+        try:
+            heights, res, _ = read_heights(path)
+            dem_crop_cells(heights.shape, res, opts.size_m, path)
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"elevation model {exc}") from None
+    return spec
 
 
 def main(argv: list[str] | None = None) -> int:

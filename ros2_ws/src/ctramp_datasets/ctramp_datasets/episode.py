@@ -15,6 +15,13 @@ moving for the whole episode.
 Deterministic per (config, seed): terrain, starts, routes and LiDAR noise derive from the seed
 and the simulation runs a fixed control/scan schedule.
 
+Randomised worlds and sensors (``randomization``, a ctramp_sim.world_draw.RandomizationSpec; None =
+today's world exactly): the episode's WorldDraw, drawn from the seed, sets the terrain family and
+relief, the obstacles, the LiDAR (rings, field of view, mounting height and pitch, range, noise,
+dropouts) and the navigator's cruise speed. It is recorded in the bag (/world/config, a
+std_msgs/String of JSON at t = 0, and the metadata's custom data ``ctramp.world_draw``) and in the
+result (EpisodeResult.world_draw, which the DONE file and the dataset manifest carry).
+
 Pose noise (``odom_noise``, a preset of ctramp_sim.odom_noise_presets, default "none"): each robot
 then knows only its noisy odometry estimate (the sim's OdometryNoise model, seeded per robot),
 and uses it as the live stack does: scans are fused at the estimated sensor pose, the trajectory,
@@ -33,15 +40,19 @@ from ctramp_mapping.elevation_map import ElevationMap, ElevationMapConfig
 from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
 from ctramp_navigation.costmap import obstacle_layer_from_elevation
 from ctramp_datasets.bag_writer import BagWriter
+from ctramp_sim.jackal import JackalSpec
 from ctramp_sim.lidar import LidarConfig
 from ctramp_sim.odom_noise_presets import ODOM_NOISE_PRESETS, odom_noise_parameters
 from ctramp_sim.odometry import OdometryNoise, OdometryNoiseConfig, Pose3D
 from ctramp_navigation.navigator import Navigator, NavigatorConfig
+from ctramp_navigation.pure_pursuit import PurePursuitConfig
 from ctramp_sim.terrain import Terrain, TerrainConfig, generate_terrain
 from ctramp_navigation.traversability import largest_traversable_region, sample_points
 from ctramp_sim.world import PhysicsConfig, SimWorld
+from ctramp_sim.world_draw import RandomizationSpec, WorldDraw, draw_world
 
 COSTMAP_SOURCES = ("own_map", "ground_truth")
+WORLD_CONFIG_TOPIC = "/world/config"
 
 
 @dataclass(frozen=True)
@@ -66,6 +77,7 @@ class EpisodeConfig:
     compress: bool = True                  # zstd MCAP chunks
     border_wall_m: float = 0.25            # virtual obstacle along the world's edge (no terrain beyond)
     odom_noise: str = "none"               # odometry noise preset (ctramp_sim.odom_noise_presets)
+    randomization: RandomizationSpec | None = None   # randomised worlds and sensors; None = today's world
 
     def validate(self) -> None:
         positive = ("sim_seconds", "lidar_rate_hz", "control_period_s", "map_update_period_s",
@@ -96,9 +108,13 @@ class EpisodeResult:
     known_fraction: list[float]
     scans: int
     messages: int
+    world_draw: dict | None = None         # WorldDraw.to_json() of a randomised episode
 
     def to_json(self) -> dict:
-        return dataclasses.asdict(self)
+        out = dataclasses.asdict(self)
+        if out["world_draw"] is None:   # today's world: the DONE file as before
+            del out["world_draw"]
+        return out
 
 
 def robot_id(k: int) -> str:
@@ -109,10 +125,13 @@ class _Robot:
     """Per-robot state: navigator, elevation map, trajectory, route sampler."""
 
     def __init__(self, k: int, cfg: EpisodeConfig, terrain: Terrain, region: np.ndarray,
-                 rng: np.random.Generator, lidar: LidarConfig) -> None:
+                 rng: np.random.Generator, lidar: LidarConfig, draw: WorldDraw | None = None) -> None:
         self.k, self.id, self.cfg = k, robot_id(k), cfg
         self.region, self.rng, self.res = region, rng, terrain.resolution_m
-        self.nav = Navigator(NavigatorConfig(control_period_s=cfg.control_period_s))
+        nav_cfg = NavigatorConfig(control_period_s=cfg.control_period_s)
+        if draw is not None:
+            nav_cfg = dataclasses.replace(nav_cfg, follower=PurePursuitConfig(cruise_speed_mps=draw.speed_mps))
+        self.nav = Navigator(nav_cfg)
         self.emap = ElevationMap(ElevationMapConfig(size_m=terrain.size_m, cells=terrain.shape[0],
                                                     max_range_m=lidar.max_range_m + 1.0))
         self.traj = TrajectoryRecorder(cfg.trajectory_min_distance_m)
@@ -158,13 +177,17 @@ def run_episode(seed: int, bag_dir: Path | str, cfg: EpisodeConfig = EpisodeConf
     """Simulate one environment and write its bag at ``bag_dir`` (must not exist)."""
     cfg.validate()
     t_wall = time.perf_counter()
-    terrain, region = make_terrain(cfg, seed)
+    draw = draw_world(seed, cfg.randomization) if cfg.randomization is not None else None
+    terrain, region = make_terrain(cfg if draw is None else
+                                   dataclasses.replace(cfg, terrain=draw.terrain_config(cfg.terrain)), seed)
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0xC7A3]))
     res = terrain.resolution_m
     starts = _sample_starts(region, cfg, rng, res)
-    lidar = LidarConfig(rate_hz=cfg.lidar_rate_hz, horizontal_steps=cfg.lidar_horizontal_steps,
-                        seed=int(seed) % (2**31))
-    robots = [_Robot(k, cfg, terrain, region, np.random.default_rng([seed, 0xC7A3, k]), lidar)
+    lidar_options = dict(rate_hz=cfg.lidar_rate_hz, horizontal_steps=cfg.lidar_horizontal_steps,
+                         seed=int(seed) % (2**31))
+    lidar = LidarConfig(**lidar_options) if draw is None else draw.lidar_config(**lidar_options)
+    spec = JackalSpec() if draw is None else draw.jackal_spec()
+    robots = [_Robot(k, cfg, terrain, region, np.random.default_rng([seed, 0xC7A3, k]), lidar, draw)
               for k in range(cfg.n_robots)]
     p = odom_noise_parameters(cfg.odom_noise)
     for r in robots:   # seeded like the sim node's (seed * 10 + robot index)
@@ -185,9 +208,12 @@ def run_episode(seed: int, bag_dir: Path | str, cfg: EpisodeConfig = EpisodeConf
     scans = snapshots = 0
     noisy = cfg.odom_noise != "none"
 
-    with SimWorld(terrain, starts, lidar, gui=False, physics=PhysicsConfig(physics_hz=cfg.physics_hz)) as world, \
-            BagWriter(bag_dir, compress=cfg.compress) as bag:
+    with SimWorld(terrain, starts, lidar, gui=False, physics=PhysicsConfig(physics_hz=cfg.physics_hz),
+                  spec=spec) as world, BagWriter(bag_dir, compress=cfg.compress) as bag:
         bag.set_custom_data("ctramp.seed", str(seed))
+        if draw is not None:
+            bag.set_custom_data("ctramp.world_draw", draw.to_json_text())
+            bag.write_string(WORLD_CONFIG_TOPIC, draw.to_json_text(), 0.0)
         bag.write_heightmap("/world/ground_truth", terrain.heights, res, 0.0)
         bag.write_occupancy_grid("/world/obstacles", (terrain.obstacle_mask * 100).astype(np.int8), res, 0.0)
         for step in range(control_steps + 1):
@@ -244,7 +270,7 @@ def run_episode(seed: int, bag_dir: Path | str, cfg: EpisodeConfig = EpisodeConf
         goals_reached=[r.nav.stats["reached"] for r in robots],
         goals_skipped=[r.nav.stats["skipped"] for r in robots],
         known_fraction=[round(float(r.emap.known.mean()), 4) for r in robots],
-        scans=scans, messages=messages)
+        scans=scans, messages=messages, world_draw=None if draw is None else draw.to_json())
 
 
 def _sensor_pose_at(estimate: Pose3D, true: Pose3D, sensor_rotation: np.ndarray,

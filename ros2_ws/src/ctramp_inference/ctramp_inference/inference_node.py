@@ -25,7 +25,6 @@ from __future__ import annotations
 import sys
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from ctramp_inference.fusion import fuse_predictions, working_obstacles
@@ -34,64 +33,38 @@ from ctramp_inference.windowing import GridGeometry, grid_problem, predict_windo
 from ctramp_relay.trajectory_receiver import PeerTrajectoryReceiver
 from ctramp_mapping.layers import ObstacleConfig, height_occupancy, obstacle_grid
 from ctramp_common.conversions import heightmap_from_msg, heightmap_to_msg, occupancy_grid_msg
-from ctramp_common.constants import DEFAULT_PREDICTION_METHOD as DEFAULT_METHOD
+from ctramp_common.diagnostics import NodeHealth
+from ctramp_common.diagnostics_publisher import DiagnosticsPublisher
+from ctramp_common.live_parameters import declare_parameters
+from ctramp_common.parameters import specs_from_table
+from ctramp_inference.inference_params import PARAMETERS, REPREDICT, RULES
 from ctramp_common.qos import MAP_QOS, PEER_QOS
 from ctramp_msgs.msg import HeightMap, PeerTrajectoryUpdate
 from nav_msgs.msg import OccupancyGrid
 from ctramp_common.node_runtime import run_node
 
 CONFIG_ERROR_EXIT = 2
+MAP_LATE_S, MAP_STOPPED_S = 5.0, 30.0   # /diagnostics: [s] since the newest elevation_map, WARN then ERROR
 
 
 class InferenceNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("inference", **kwargs)
-        d = self.declare_parameter
-        d("robot_id", "robot1", ParameterDescriptor(description="this (observer) robot's id"))
-        d("model_dir", "models", ParameterDescriptor(description="directory of the trained weights"))
-        d("method", DEFAULT_METHOD, ParameterDescriptor(
-            description="predictor: fill_residual (residual over a nearest fill), vae_cl (CTrAMP + VAEs, "
-                        "the thesis), vae (baseline) or vae_traj_raster"))
-        d("min_period_s", 0.25, ParameterDescriptor(
-            description="[s] at most one prediction per period; newer inputs replace pending ones"))
-        d("peer_refresh_period_s", 2.0, ParameterDescriptor(
-            description="[s, node clock] a peer's prediction is made again at most this often while only "
-                        "its trajectory's growth or the map changed; a new peer, a shrunk trajectory or "
-                        "another map geometry is predicted at once; 0 = on every change "
-                        "(ctramp_inference.prediction_cache)"))
-        d("min_peer_points", 5, ParameterDescriptor(
-            description="peer trajectories with fewer points are not used"))
-        d("working_min_confidence", 0.5, ParameterDescriptor(
-            description="[0..1] predicted cells below this confidence stay unknown in working_obstacles"))
-        d("obstacle_height_m", 0.6, ParameterDescriptor(
-            description="[m] height above local ground that makes an observed cell an obstacle"))
-        d("region_threshold", -1.0, ParameterDescriptor(
-            description="[0..1] fill a cell when the predicted-region probability exceeds this; "
-                        "-1 = the threshold stored with the model (whose fill rule also fills confident "
-                        "obstacles above its lower obstacle_region_threshold, models/README.md)"))
-        d("num_threads", 1, ParameterDescriptor(description="torch CPU threads"))
-        p = self.get_parameter
-        self.robot_id = p("robot_id").value
-        self.min_period_s = float(p("min_period_s").value)
-        self.min_peer_points = int(p("min_peer_points").value)
-        try:
-            self.cache = PeerPredictionCache(float(p("peer_refresh_period_s").value))
-        except ValueError as exc:
-            raise ValueError(f"parameter peer_refresh_period_s: {exc}") from None
-        self.working_min_conf = float(p("working_min_confidence").value)
-        self.obstacle_cfg = ObstacleConfig(obstacle_height_m=float(p("obstacle_height_m").value))
-        rt = float(p("region_threshold").value)
-        if rt != -1.0 and not 0.0 <= rt <= 1.0:
-            raise ValueError(f"region_threshold must be -1 or in [0, 1], got {rt}")
-        self.region_threshold = None if rt == -1.0 else rt
-        if self.min_period_s < 0 or not 0 <= self.working_min_conf <= 1 or self.min_peer_points < 1:
-            raise ValueError("invalid parameter: min_period_s >= 0, working_min_confidence in [0, 1] "
-                             "and min_peer_points >= 1 are required")
+        import torch   # seconds: not at module import
+        from ctramp_inference.predictor import MapPredictor, ModelLoadError
+        self.params = declare_parameters(self, specs_from_table(PARAMETERS, RULES), apply=self._apply_parameters,
+                                         errors=(ValueError, ModelLoadError))
+        p = self.params.values
+        self.robot_id = p["robot_id"]
+        self.min_period_s = p["min_period_s"]
+        self.min_peer_points = p["min_peer_points"]
+        self.cache = PeerPredictionCache(p["peer_refresh_period_s"])
+        self.working_min_conf = p["working_min_confidence"]
+        self.obstacle_cfg = ObstacleConfig(obstacle_height_m=p["obstacle_height_m"])
+        self.region_threshold = None if p["region_threshold"] == -1.0 else p["region_threshold"]
 
-        import torch
-        torch.set_num_threads(max(1, int(p("num_threads").value)))
-        from ctramp_inference.predictor import MapPredictor
-        self.predictor = MapPredictor.load(p("model_dir").value, method=p("method").value)
+        torch.set_num_threads(max(1, p["num_threads"]))
+        self.predictor = MapPredictor.load(p["model_dir"], method=p["method"])
 
         self.receiver = PeerTrajectoryReceiver(self_id=self.robot_id)
         self.map = None               # HeightMapArrays of the latest elevation_map
@@ -106,6 +79,10 @@ class InferenceNode(Node):
         self.peer_frames: dict[str, str] = {}
         self.rejected: dict[str, int] = {}   # reason kind -> count, shown in the warnings
         self.warned_at: dict[str, float] = {}
+        self.diag = DiagnosticsPublisher(self, "inference", self.robot_id, on_report=self._report_health)
+        self.diag.add_input("elevation_map", MAP_LATE_S, MAP_STOPPED_S)
+        self.diag.add_input("peer_trajectories", MAP_LATE_S, MAP_STOPPED_S, required=False)  # only in range
+        self.prediction_ms: tuple[float, float] | None = None   # newest (compute, input-to-publication) [ms]
 
         self.pub_map = self.create_publisher(OccupancyGrid, "predicted_map", MAP_QOS)
         self.pub_height = self.create_publisher(HeightMap, "predicted_heightmap", MAP_QOS)
@@ -113,19 +90,40 @@ class InferenceNode(Node):
         self.create_subscription(HeightMap, "elevation_map", self.on_map, MAP_QOS)
         self.create_subscription(PeerTrajectoryUpdate, "peer_trajectories", self.on_peer, PEER_QOS)
         self.create_timer(0.05, self.maybe_predict)
-        self.get_logger().info(f"{self.robot_id}: predicting with '{p('method').value}' "
-                               f"from {p('model_dir').value}")
+        self.get_logger().info(f"{self.robot_id}: predicting with '{p['method']}' from {p['model_dir']}")
+
+    def _apply_parameters(self, p: dict, changed: dict) -> None:
+        """A live change (ros2 param set) takes effect at once; a new method's weights load first
+        (ModelLoadError: refused, the old predictor stays)."""
+        import torch
+        from ctramp_inference.predictor import MapPredictor
+        if "method" in changed:
+            self.predictor = MapPredictor.load(p["model_dir"], method=p["method"])
+        if "num_threads" in changed:
+            torch.set_num_threads(max(1, p["num_threads"]))
+        self.min_period_s, self.min_peer_points = p["min_period_s"], p["min_peer_points"]
+        self.cache.refresh_period_s = p["peer_refresh_period_s"]
+        self.working_min_conf = p["working_min_confidence"]
+        self.obstacle_cfg = ObstacleConfig(obstacle_height_m=p["obstacle_height_m"])
+        self.region_threshold = None if p["region_threshold"] == -1.0 else p["region_threshold"]
+        if any(name in changed for name in REPREDICT):
+            self.cache = PeerPredictionCache(p["peer_refresh_period_s"])   # made with the old setting
+            self.done_key = None
+            self.request()
+        self.get_logger().info(f"parameters set: {changed}")
 
     # ---- inputs ---------------------------------------------------------------
     def _reject(self, kind: str, text: str) -> None:
         """Count and warn, at most once per 5 s per kind (rclpy throttles per call site)."""
         self.rejected[kind] = self.rejected.get(kind, 0) + 1
+        self.diag.dropped(kind)
         now = time.monotonic()
         if now - self.warned_at.get(kind, -1e9) >= 5.0:
             self.warned_at[kind] = now
             self.get_logger().warning(f"{text} ({self.rejected[kind]} {kind} rejected so far)")
 
     def on_map(self, msg: HeightMap) -> None:
+        self.diag.received("elevation_map")
         o = msg.origin
         problem = grid_problem(float(msg.resolution), int(msg.width), int(msg.height), len(msg.data),
                                (o.position.x, o.position.y),
@@ -154,6 +152,7 @@ class InferenceNode(Node):
         return False
 
     def on_peer(self, msg: PeerTrajectoryUpdate) -> None:
+        self.diag.received("peer_trajectories")
         frame = msg.segment.header.frame_id or msg.header.frame_id
         if not self._frame_ok(msg.source_robot_id, frame):
             return
@@ -161,6 +160,7 @@ class InferenceNode(Node):
             self.receiver.reset(msg.source_robot_id)   # never mix points of two frames
         result = self.receiver.add_msg(msg)
         if not result.accepted:
+            self.diag.dropped("peer update")
             self.get_logger().warning(f"rejected peer trajectory update from '{msg.source_robot_id}': "
                                       f"{result.reason}", throttle_duration_sec=5.0)
             return
@@ -196,7 +196,7 @@ class InferenceNode(Node):
         peers = self.usable_peers()
         inputs = {p: (self.map_version, self.receiver.version(p)) for p in peers}
         key = (self.map_version, tuple((p, inputs[p][1]) for p in peers))
-        self.pending_since = None
+        requested, self.pending_since = self.pending_since, None
         if not peers or (key == self.done_key and not due):
             return
         self.last_run = time.monotonic()
@@ -215,6 +215,15 @@ class InferenceNode(Node):
         self.done_key = key
         self.refresh_due_s = self.cache.next_refresh_s(inputs)
         self.predictions_made += 1
+        done = time.monotonic()
+        self.prediction_ms = (1e3 * (done - self.last_run), 1e3 * (done - (requested or self.last_run)))
+
+    def _report_health(self, health: NodeHealth) -> None:
+        health.set("predictions", self.predictions_made)
+        health.set("peers", len(self.receiver.peers()))
+        if self.prediction_ms is not None:   # wall time: what the robot waits, whatever the clock
+            health.set("prediction.compute_ms", round(self.prediction_ms[0], 1))
+            health.set("prediction.latency_ms", round(self.prediction_ms[1], 1))
 
     def publish(self, fused) -> None:
         m = self.map
@@ -229,12 +238,13 @@ class InferenceNode(Node):
             frame_id=m.frame_id, origin_xy_m=m.origin_xy_m))
 
 
+def _config_errors() -> tuple[type[BaseException], ...]:
+    from ctramp_inference.predictor import ModelLoadError   # imports torch: seconds (not for --help)
+    return (ModelLoadError,)
+
+
 def main(args: list[str] | None = None) -> int:
-    try:
-        from ctramp_inference.predictor import ModelLoadError   # imports torch: seconds
-    except KeyboardInterrupt:  # stopped (SIGINT) before the node existed: a clean stop, not a traceback
-        return 0
-    return run_node(InferenceNode, "ctramp-inference", args, config_errors=(ModelLoadError,))
+    return run_node(InferenceNode, "ctramp-inference", args, config_errors=_config_errors)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -17,7 +17,18 @@ float arrays in metres with NaN = unknown (docs/architecture.md).
   (the minimum over a ``ground_window_m`` square around it) or, for predictions carrying it,
   ``obstacle_prob >= 0.5``. The ground-truth mask is the dataset's ``gt_obstacle`` when given.
   IoU / precision / recall count predicted cells only.
-- Terrain MAE [m]: mean ``|P_i - E_i|`` over predicted cells that are not obstacles in the GT.
+- Terrain MAE [m] (``terrain_mae_m``): mean ``|P_i - E_i|`` over predicted cells that are not
+  obstacles in the GT. It flatters a method that calls obstacles: a cell it calls obstacle on true
+  ground (an obstacle top copied onto the ground beside it) still counts, but so does every such
+  cell of a plain fill, while the method is never asked whether the call was right. Hence also:
+- Terrain MAE on cells both call ground [m] (``terrain_mae_both_ground_m``): over predicted cells
+  that the method and its reference (``reference_obstacle``: the reference's obstacle calls, e.g.
+  the nearest fill of the same cells) both call ground; the same cells for both rows of a pair.
+  NaN without a reference.
+- Obstacle bleed (``obstacle_bleed``): predicted cells that are truly ground but called obstacle,
+  as a share of all predicted cells.
+- Heightmap MAE [m] (``height_mae_m``): mean ``|P_i - E_i|`` over every predicted cell, obstacles
+  included.
 - Region precision / recall: the peer-observed region is ``target known & input unknown``
   (what peer j actually saw that observer i had not). Precision = share of predicted cells in
   that region; recall = share of the region that was predicted.
@@ -57,6 +68,9 @@ class MapMetrics:
     region_precision: float
     region_recall: float
     obstacle_iou_region: float      # over the whole peer-revealed region (unfilled cells: no obstacle)
+    terrain_mae_both_ground_m: float  # over predicted cells the method and its reference call ground
+    obstacle_bleed: float           # truly-ground predicted cells called obstacle / predicted cells
+    height_mae_m: float             # over every predicted cell, obstacles included
     n_observed: int
     n_predicted: int
     n_total: int
@@ -69,6 +83,7 @@ class MapMetrics:
 METRIC_NAMES: tuple[str, ...] = (
     "information_gain", "accuracy", "accuracy_predicted", "obstacle_iou", "obstacle_precision",
     "obstacle_recall", "terrain_mae_m", "region_precision", "region_recall", "obstacle_iou_region",
+    "terrain_mae_both_ground_m", "obstacle_bleed", "height_mae_m",
 )
 
 
@@ -84,6 +99,13 @@ class Curve:
 
 def _ratio(num: float, den: float) -> float:
     return float(num) / float(den) if den > 0 else float("nan")
+
+
+def _mae(pred_h: np.ndarray, gt_height: np.ndarray, cells: np.ndarray) -> float:
+    """Mean |pred - gt| [m] over cells (NaN when there are none)."""
+    if not cells.any():
+        return float("nan")
+    return float(np.mean(np.abs(pred_h[cells].astype(np.float64) - gt_height[cells])))
 
 
 def known(height: np.ndarray) -> np.ndarray:
@@ -148,11 +170,13 @@ def predicted_obstacles(prediction: Any, resolution_m: float) -> np.ndarray:
 def compute_metrics(input_height: np.ndarray, prediction: Any, gt_height: np.ndarray,
                     target_height: Optional[np.ndarray] = None,
                     gt_obstacle: Optional[np.ndarray] = None,
-                    resolution_m: float = 30.0 / 256) -> MapMetrics:
+                    resolution_m: float = 30.0 / 256,
+                    reference_obstacle: Optional[np.ndarray] = None) -> MapMetrics:
     """Every metric of one prediction (see the module docstring for definitions).
 
     ``prediction`` is a ``Prediction`` (``height``, ``obstacle_prob``, ``confidence``,
-    ``predicted_mask``). Without ``target_height`` the region metrics are NaN.
+    ``predicted_mask``). Without ``target_height`` the region metrics are NaN, without
+    ``reference_obstacle`` (bool [j, i], the reference's obstacle calls) the both-ground MAE.
     """
     pred_h = np.asarray(prediction.height, dtype=np.float32)
     obs = known(input_height)
@@ -170,8 +194,8 @@ def compute_metrics(input_height: np.ndarray, prediction: Any, gt_height: np.nda
     go = gt_obs & pred
     tp, fp, fn = int((po & go).sum()), int((po & ~go).sum()), int((~po & go).sum())
     terrain = pred & ~gt_obs
-    mae = float(np.mean(np.abs(pred_h[terrain].astype(np.float64) - gt_height[terrain]))) \
-        if terrain.any() else float("nan")
+    mae = _mae(pred_h, gt_height, terrain)
+    both_ground = (pred & ~po & ~reference_obstacle.astype(bool)) if reference_obstacle is not None else None
 
     if target_height is not None:
         region = peer_region(input_height, target_height)
@@ -189,6 +213,8 @@ def compute_metrics(input_height: np.ndarray, prediction: Any, gt_height: np.nda
         obstacle_iou=_ratio(tp, tp + fp + fn), obstacle_precision=_ratio(tp, tp + fp),
         obstacle_recall=_ratio(tp, tp + fn), terrain_mae_m=mae,
         region_precision=r_prec, region_recall=r_rec, obstacle_iou_region=iou_region,
+        terrain_mae_both_ground_m=_mae(pred_h, gt_height, both_ground) if both_ground is not None else float("nan"),
+        obstacle_bleed=_ratio(int((po & ~gt_obs).sum()), n_pred), height_mae_m=_mae(pred_h, gt_height, pred),
         n_observed=n_obs, n_predicted=n_pred, n_total=n_tot, n_peer_region=n_region)
 
 

@@ -64,6 +64,15 @@ def test_nearest_same_cells_is_scored_only_on_the_methods_cells(tmp_path):
         # the full nearest fill is scored on every unknown cell, farther from the known ones
         assert rows[("nearest", s.env_seed)]["terrain_mae_m"] > want
         assert rows[("vae", s.env_seed)]["terrain_mae_m"] > want   # +0.1 m on the same cells
+        # a pair is scored on the cells both call ground (here: every cell, no obstacle calls); rows without
+        # a pair have no such cells
+        both = subset & ~M.height_obstacle_mask(filled, 1.0)
+        assert r["terrain_mae_both_ground_m"] == pytest.approx(
+            float(np.mean(np.abs(filled[both] - s.gt_height[both]))), rel=1e-5)
+        assert rows[("vae", s.env_seed)]["terrain_mae_both_ground_m"] == pytest.approx(   # the same cells
+            float(np.mean(np.abs(filled[both] + 0.1 - s.gt_height[both]))), rel=1e-5)
+        assert np.isnan(rows[("nearest", s.env_seed)]["terrain_mae_both_ground_m"])
+        assert rows[("vae", s.env_seed)]["obstacle_bleed"] == 0.0
     summary = benchmark.summarize(result)
     assert ref in summary and summary[ref]["information_gain"]["mean"] == summary["vae"]["information_gain"]["mean"]
     comp = analysis.same_cells_comparison(result)
@@ -78,6 +87,10 @@ def test_nearest_same_cells_is_scored_only_on_the_methods_cells(tmp_path):
     names = [ln.split("|")[1].strip() for ln in table]
     assert names[names.index("vae") + 1] == ref                    # each method beside its reference
     assert any(ln.startswith("Best per column") for ln in md)
+    header = next(ln for ln in md if ln.startswith("| method | status"))
+    for label in ("terrain MAE, truly-ground pred. cells [m]", "terrain MAE, cells both call ground [m]",
+                  "obst. bleed", "height MAE, all pred. cells [m]"):
+        assert label in header
     payload = json.loads((tmp_path / "metrics.json").read_text())
     assert payload["same_cells_references"][ref]["method"] == "vae"
     assert ref in payload["summary"] and ref in payload["curves"] and "vae" in payload["vs_nearest_same_cells"]

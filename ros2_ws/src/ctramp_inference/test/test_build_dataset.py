@@ -278,3 +278,34 @@ def test_empty_bags_dir_is_a_one_line_error(tmp_path: Path, capsys) -> None:
     assert build(tmp_path / "bags", tmp_path / "ds") == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(tmp_path / "bags") in err[0] and "ctramp-generate-dataset" in err[0]
+
+
+def _relabel(bag: Path, **fields) -> None:
+    done = json.loads((bag / "DONE").read_text())
+    (bag / "DONE").write_text(json.dumps({**done, **fields}))
+
+
+def test_world_draws_go_into_the_manifest(tmp_path: Path) -> None:
+    """Randomised environments carry their draw in DONE; the manifest keeps it per seed."""
+    draws = {}
+    for seed in (3, 4):
+        bag = write_env(tmp_path / "bags", seed)
+        draws[str(seed)] = {"seed": seed, "terrain_family": "hills", "lidar_rings": 32 * seed}
+        _relabel(bag, generator_version="gen-3", world_draw=draws[str(seed)])
+    assert build(tmp_path / "bags", tmp_path / "ds") == 0
+    manifest = json.loads((tmp_path / "ds" / "manifest.json").read_text())
+    assert manifest["world_draws"] == draws and manifest["generator_version"] == "gen-3"
+
+
+def test_mixed_generator_versions_are_refused_by_name(tmp_path: Path, capsys) -> None:
+    for seed in (0, 1, 2):
+        write_env(tmp_path / "bags", seed)
+    _relabel(tmp_path / "bags" / "env_000002", generator_version="gen-3")
+    assert build(tmp_path / "bags", tmp_path / "ds") == 2
+    err = capsys.readouterr().err
+    assert "mix generator versions" in err and "gen-3: 1 bags (env_000002)" in err
+    assert "test-gen: 2 bags (env_000000, env_000001)" in err and "--allow-mixed-versions" in err
+    assert not (tmp_path / "ds" / "manifest.json").exists()
+    assert build(tmp_path / "bags", tmp_path / "ds", "--allow-mixed-versions") == 0
+    manifest = json.loads((tmp_path / "ds" / "manifest.json").read_text())
+    assert manifest["generator_version"] == "gen-3,test-gen" and "world_draws" not in manifest

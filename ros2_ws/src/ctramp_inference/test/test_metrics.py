@@ -140,3 +140,44 @@ def test_mean_curve_ignores_nan():
     c = M.mean_curve([a, b])
     np.testing.assert_allclose(c.information_gain, [0.3, 0.1])
     np.testing.assert_allclose(c.accuracy_predicted, [0.7, 0.5])
+
+
+def test_metrics_that_cannot_flatter_by_hand():
+    """_case's 5 predicted cells: heights 0, 0, 1, 0.3, 0 against gt 0, 1, 1, 0, 2; calls obstacle on
+    (1,2) (truly one) and (1,3) (truly ground); gt obstacles (1,1), (1,2), (3,3)."""
+    inp, pred, gt, target, gt_obs = _case()
+    m = M.compute_metrics(inp, pred, gt, target_height=target, gt_obstacle=gt_obs, resolution_m=1.0)
+    assert m.obstacle_bleed == pytest.approx(1 / 5)              # (1,3): ground called obstacle
+    assert m.height_mae_m == pytest.approx((0 + 1 + 0 + 0.3 + 2) / 5)
+    assert math.isnan(m.terrain_mae_both_ground_m)              # no reference given
+    # today's terrain MAE counts (1,3), which the method called obstacle, among the ground cells
+    assert m.terrain_mae_m == pytest.approx((0 + 0.3) / 2)
+    # the reference calls (1,0) obstacle: both call ground on (1,1) and (3,3) only
+    ref_obstacle = np.zeros((4, 4), bool)
+    ref_obstacle[1, 0] = True
+    m = M.compute_metrics(inp, pred, gt, gt_obstacle=gt_obs, resolution_m=1.0, reference_obstacle=ref_obstacle)
+    assert m.terrain_mae_both_ground_m == pytest.approx((1 + 2) / 2)
+
+
+def test_both_ground_mae_scores_a_pair_on_the_same_cells():
+    """A fill that calls obstacles beside a true one escapes the truly-ground MAE's errors there;
+    on the cells both call ground, the two are compared on exactly the same cells."""
+    gt = np.array([[0.0, 1.0, 0.0, 0.0]], np.float32)           # an obstacle at column 1
+    gt_obs = np.array([[False, True, False, False]])
+    inp = np.array([[0.0, NAN, NAN, NAN]], np.float32)
+    mask = ~np.isfinite(inp)
+    none = np.zeros((1, 4), np.float32)
+    # "model": copies the top to column 2 but calls it obstacle; "plain": copies it and calls ground
+    model = Prediction(np.array([[0.0, 1.0, 1.0, 0.1]], np.float32), np.array([[0, 1, 1, 0]], np.float32),
+                       np.ones((1, 4), np.float32), mask)
+    plain = Prediction(np.array([[0.0, 1.0, 1.0, 0.0]], np.float32), none, np.ones((1, 4), np.float32), mask)
+    mm = M.compute_metrics(inp, model, gt, gt_obstacle=gt_obs, resolution_m=1.0,
+                           reference_obstacle=plain.obstacle_prob >= 0.5)
+    mp = M.compute_metrics(inp, plain, gt, gt_obstacle=gt_obs, resolution_m=1.0,
+                           reference_obstacle=model.obstacle_prob >= 0.5)
+    # truly ground: columns 2, 3 for both, whatever they called
+    assert mm.terrain_mae_m == pytest.approx((1.0 + 0.1) / 2) and mp.terrain_mae_m == pytest.approx((1.0 + 0.0) / 2)
+    # both call ground: column 3 only (the model called 1 and 2 obstacle)
+    assert mm.terrain_mae_both_ground_m == pytest.approx(0.1) and mp.terrain_mae_both_ground_m == pytest.approx(0.0)
+    assert mm.obstacle_bleed == pytest.approx(1 / 3) and mp.obstacle_bleed == 0.0
+    assert mm.height_mae_m == pytest.approx((0 + 1.0 + 0.1) / 3) and mp.height_mae_m == pytest.approx(1.0 / 3)

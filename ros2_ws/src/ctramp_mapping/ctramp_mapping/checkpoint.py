@@ -7,14 +7,16 @@ either the previous complete checkpoint or the new one, never a half-written fil
 writer is killed with SIGKILL mid-write.
 
 Contents (never pickled; loaded with ``allow_pickle=False``):
-- ``format_version`` (int), ``robot_id`` (str), map geometry ``size_m``, ``cells``, ``origin_xy_m``;
+- ``format_version`` (int), ``robot_id`` (str), map geometry ``size_m``, ``cells``, ``origin_xy_m``
+  (the origin at the time of the save: a rolling map's moves with the robot and is restored);
 - every per-cell layer of ElevationMap.state_layers() (elevation, variance, known mask,
   observation/point counts, last update stamps, strike counters) and ``scans_fused``;
 - the trajectory: ``trajectory_stamps`` (n,) and ``trajectory_xyz`` (n, 3).
 
 ``load_checkpoint`` reads and checks everything before anything is applied, and raises
-CheckpointError naming what was wrong (another robot, another map size or origin, another
-format version, a corrupt or truncated file); ``apply_checkpoint`` only takes a checked one,
+CheckpointError naming what was wrong (another robot, another map size or origin (a rolling
+map's origin may have moved, but by whole cells of the configured one), another format version,
+a corrupt or truncated file); ``apply_checkpoint`` only takes a checked one,
 so a refused checkpoint is never half-loaded.
 """
 from __future__ import annotations
@@ -26,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ctramp_common.atomic_file import CheckpointError, atomic_write, load_or_refuse
+from ctramp_common.grid_shift import cell_offset
 from ctramp_mapping.elevation_map import ElevationMap, ElevationMapConfig
 from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
 
@@ -44,6 +47,7 @@ class MapCheckpoint:
     scans_fused: int
     trajectory_stamps: np.ndarray
     trajectory_xyz: np.ndarray
+    origin_offset_ij: tuple[int, int] = (0, 0)   # whole cells from the configured origin (rolling)
 
     @property
     def known_cells(self) -> int:
@@ -60,7 +64,7 @@ def save_checkpoint(path: Path | str, robot_id: str, emap: ElevationMap, traject
     arrays = {
         "format_version": np.int64(FORMAT_VERSION), "robot_id": np.str_(robot_id),
         "size_m": np.float64(cfg.size_m), "cells": np.int64(cfg.cells),
-        "origin_xy_m": np.array([cfg.origin_x_m, cfg.origin_y_m], np.float64),
+        "origin_xy_m": np.array(emap.origin_xy_m, np.float64),
         "scans_fused": np.int64(emap.scans_fused),
         "trajectory_stamps": np.asarray(trajectory.stamps, np.float64),
         "trajectory_xyz": np.asarray(trajectory.xyz, np.float64),
@@ -103,7 +107,13 @@ def load_checkpoint(path: Path | str, config: ElevationMapConfig, robot_id: str)
     geometry = (_scalar(arrays, "size_m", path), _scalar(arrays, "cells", path),
                 tuple(np.asarray(arrays.get("origin_xy_m", [np.nan, np.nan]), np.float64).reshape(-1).tolist()))
     want = (float(config.size_m), int(config.cells), (float(config.origin_x_m), float(config.origin_y_m)))
-    if geometry != want:
+    offset = (0, 0)
+    if config.rolling and geometry[:2] == want[:2] and len(geometry[2]) == 2:
+        offset = cell_offset(want[2], geometry[2], config.resolution_m)
+        if offset is None:
+            raise CheckpointError(f"checkpoint {path} has origin {geometry[2]}, not whole cells from this "
+                                  f"rolling map's configured origin {want[2]}")
+    elif geometry != want:
         raise CheckpointError(f"checkpoint {path} is for a map of size_m, cells, origin {geometry}, "
                               f"this map is {want}")
     n = int(config.cells)
@@ -126,12 +136,12 @@ def load_checkpoint(path: Path | str, config: ElevationMapConfig, robot_id: str)
         raise CheckpointError(f"corrupt checkpoint {path}: trajectory has non-finite or non-increasing values")
     scans = _scalar(arrays, "scans_fused", path)
     return MapCheckpoint(robot_id=owner, layers=layers, scans_fused=int(scans),
-                         trajectory_stamps=stamps, trajectory_xyz=xyz)
+                         trajectory_stamps=stamps, trajectory_xyz=xyz, origin_offset_ij=offset)
 
 
 def apply_checkpoint(ckpt: MapCheckpoint, emap: ElevationMap, trajectory: TrajectoryRecorder) -> None:
     """Replace the map's state and the trajectory with a checked checkpoint's."""
-    emap.restore_layers(ckpt.layers, ckpt.scans_fused)
+    emap.restore_layers(ckpt.layers, ckpt.scans_fused, ckpt.origin_offset_ij)
     trajectory.restore(ckpt.trajectory_stamps, ckpt.trajectory_xyz)
 
 

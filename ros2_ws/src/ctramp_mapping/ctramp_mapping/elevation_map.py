@@ -22,6 +22,12 @@ Fusion per cell, against the prior (h, v):
 
 No Python loop over points: points are sorted by (cell, z) with one argsort and each cell's
 quantile is picked by index from the sorted run.
+
+Rolling (robot-centric) map, opt-in (``rolling``), as elevation_mapping's ``move_to``: before a
+scan is fused, a sensor more than ``rolling_threshold_m`` (x or y) from the square's centre moves
+the square by whole cells to centre it again; every layer keeps the cells that overlap and drops
+those that fall off (ctramp_common.grid_shift). The origin stays on the configured one's lattice.
+Why a 3 m threshold and what a move costs: docs/interfaces.md, "Rolling maps".
 """
 from __future__ import annotations
 
@@ -29,8 +35,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ctramp_common.grid_shift import shift_in_place
 from ctramp_mapping.layers import ObstacleConfig, obstacle_grid
 from ctramp_common.transforms import is_rotation
+
+
+# What a never-observed cell holds, per state layer (a rolling map fills cells that come in with it).
+UNKNOWN_CELL: dict[str, float] = {"elevation": np.nan, "variance": np.nan, "observation_count": 0,
+                                  "point_count": 0, "last_update_s": np.nan, "strikes": 0}
 
 
 @dataclass(frozen=True)
@@ -50,6 +62,8 @@ class ElevationMapConfig:
     mahalanobis_gate: float = 3.0            # [sigma] fuse when within, else overwrite / strike
     reset_after_strikes: int = 3             # consecutive contradicting scans that reset a cell
     stamp_tolerance_s: float = 0.0           # a scan older than newest - this is out of order
+    rolling: bool = False                    # robot-centric: the square follows the sensor (module doc)
+    rolling_threshold_m: float = 3.0         # [m] re-centre once the sensor is this far from the centre
 
     @property
     def resolution_m(self) -> float:
@@ -71,6 +85,8 @@ class ElevationMapConfig:
             ("reset_after_strikes", int(self.reset_after_strikes) == self.reset_after_strikes
              and self.reset_after_strikes >= 1),
             ("stamp_tolerance_s", self.stamp_tolerance_s >= 0),
+            ("rolling_threshold_m", self.rolling_threshold_m >= 0
+             and (not self.rolling or self.rolling_threshold_m < self.size_m / 2)),
         ]
         for name, ok in checks:
             if not ok:
@@ -84,6 +100,7 @@ class FuseStats:
     rejected: str = ""
     n_input: int = 0
     n_nonfinite: int = 0
+    n_no_return: int = 0       # non-finite or all-zero points (a LiDAR's "no return"), n_nonfinite included
     n_out_of_range: int = 0       # closer than min_range_m or farther than max_range_m
     n_height_rejected: int = 0    # below min_point_z_m or above the robot's reach
     n_outside_map: int = 0
@@ -94,11 +111,12 @@ class FuseStats:
     n_cells_raised: int = 0
     n_cells_gated: int = 0        # lower measurement not fused (occlusion-compatible or striking)
     n_cells_reset: int = 0
+    shift_ij: tuple[int, int] = (0, 0)   # cells the rolling map moved its origin by before this scan
     dirty_ij: tuple[int, int, int, int] | None = field(default=None)  # i0, j0, i1, j1 inclusive
 
 
 class ElevationMap:
-    """Fixed-grid elevation map in the map frame; layers are public arrays ``[j, i]``.
+    """Elevation map in the map frame, fixed or rolling; layers are public arrays ``[j, i]``.
 
     elevation (float32, NaN unknown), variance (float32, NaN unknown), known (bool),
     observation_count (uint32 scans), point_count (uint32 points), last_update_s (float64, NaN never).
@@ -115,6 +133,8 @@ class ElevationMap:
         self.point_count = np.zeros((n, n), np.uint32)
         self.last_update_s = np.full((n, n), np.nan, np.float64)
         self._strikes = np.zeros((n, n), np.uint8)
+        self._offset_ij = (0, 0)   # whole cells the origin has moved from the configured one
+        self.shifts = 0
         self.last_stamp_s = float("-inf")
         self.revision = 0          # +1 per fused scan, so consumers can skip unchanged maps
         self.scans_fused = 0
@@ -123,6 +143,13 @@ class ElevationMap:
     @property
     def known(self) -> np.ndarray:
         return ~np.isnan(self.elevation)
+
+    @property
+    def origin_xy_m(self) -> tuple[float, float]:
+        """Map-frame corner of cell (0, 0) now (the configured one until a rolling map moves)."""
+        res = self.resolution_m
+        return (self.config.origin_x_m + self._offset_ij[0] * res,
+                self.config.origin_y_m + self._offset_ij[1] * res)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -134,8 +161,10 @@ class ElevationMap:
                 "observation_count": self.observation_count, "point_count": self.point_count,
                 "last_update_s": self.last_update_s, "strikes": self._strikes}
 
-    def restore_layers(self, layers: dict[str, np.ndarray], scans_fused: int = 0) -> None:
-        """Take a checkpoint's layers (as state_layers names them; ``known`` follows elevation).
+    def restore_layers(self, layers: dict[str, np.ndarray], scans_fused: int = 0,
+                       offset_ij: tuple[int, int] = (0, 0)) -> None:
+        """Take a checkpoint's layers (as state_layers names them; ``known`` follows elevation)
+        and its origin, ``offset_ij`` whole cells from the configured one.
 
         The newest fused stamp is not restored: after a restart the clock may have begun again
         (a resumed run restarts the sim at t = 0), and the out-of-order test would reject every scan.
@@ -144,6 +173,7 @@ class ElevationMap:
             if name != "known":
                 arr[...] = layers[name]
         self.scans_fused = int(scans_fused)
+        self._offset_ij = (int(offset_ij[0]), int(offset_ij[1]))
         self.last_stamp_s = float("-inf")
         self.revision += 1
 
@@ -172,10 +202,16 @@ class ElevationMap:
         cfg = self.config
         res = self.resolution_m
         n = cfg.cells
+        if cfg.rolling:
+            stats.shift_ij = self.move_to(float(trans[0]), float(trans[1]))
+        origin_x, origin_y = self.origin_xy_m
 
+        # no return: NaN/inf (velodyne_pointcloud) or exactly (0, 0, 0) (ouster-ros), whatever min_range_m is
         finite = np.isfinite(pts).all(axis=1)
+        returned = finite & pts.any(axis=1)
         stats.n_nonfinite = int(pts.shape[0] - np.count_nonzero(finite))
-        pts = pts[finite].astype(np.float32, copy=False)
+        stats.n_no_return = int(pts.shape[0] - np.count_nonzero(returned))
+        pts = pts[returned].astype(np.float32, copy=False)
         r2 = np.einsum("ij,ij->i", pts, pts)
         ok = (r2 >= cfg.min_range_m ** 2) & (r2 <= cfg.max_range_m ** 2)
         stats.n_out_of_range = int(pts.shape[0] - np.count_nonzero(ok))
@@ -185,8 +221,8 @@ class ElevationMap:
         ok = (z >= cfg.min_point_z_m) & (z <= trans[2] + cfg.max_height_above_sensor_m)
         stats.n_height_rejected = int(z.shape[0] - np.count_nonzero(ok))
         world, r2 = world[ok], r2[ok]
-        fi = np.floor((world[:, 0] - cfg.origin_x_m) / res)
-        fj = np.floor((world[:, 1] - cfg.origin_y_m) / res)
+        fi = np.floor((world[:, 0] - origin_x) / res)
+        fj = np.floor((world[:, 1] - origin_y) / res)
         ok = (fi >= 0) & (fi < n) & (fj >= 0) & (fj < n)
         stats.n_outside_map = int(fi.shape[0] - np.count_nonzero(ok))
         flat = fj[ok].astype(np.int64) * n + fi[ok].astype(np.int64)
@@ -283,6 +319,31 @@ class ElevationMap:
     def cell_of(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Map-frame xy -> integer (i, j); may be outside [0, cells)."""
         res = self.resolution_m
-        i = np.floor((np.asarray(x_m) - self.config.origin_x_m) / res).astype(np.int64)
-        j = np.floor((np.asarray(y_m) - self.config.origin_y_m) / res).astype(np.int64)
+        ox, oy = self.origin_xy_m
+        i = np.floor((np.asarray(x_m) - ox) / res).astype(np.int64)
+        j = np.floor((np.asarray(y_m) - oy) / res).astype(np.int64)
         return i, j
+
+    def move_to(self, x_m: float, y_m: float) -> tuple[int, int]:
+        """Re-centre the square on (x, y) when it is more than rolling_threshold_m from the centre
+        in x or y; returns the whole cells (di, dj) the origin moved by ((0, 0): it stayed)."""
+        res, half = self.resolution_m, 0.5 * self.config.size_m
+        ox, oy = self.origin_xy_m
+        dx, dy = x_m - (ox + half), y_m - (oy + half)
+        if not (np.isfinite(dx) and np.isfinite(dy)) or max(abs(dx), abs(dy)) <= self.config.rolling_threshold_m:
+            return 0, 0
+        di, dj = int(round(dx / res)), int(round(dy / res))
+        self.shift(di, dj)
+        return di, dj
+
+    def shift(self, di: int, dj: int) -> None:
+        """Move the origin by (di, dj) whole cells: cells that overlap keep their state in every
+        layer, cells that fall off are dropped, cells that come in are unknown."""
+        if di == 0 and dj == 0:
+            return
+        for name, arr in self.state_layers().items():
+            if name != "known":   # derived from elevation
+                shift_in_place(arr, di, dj, UNKNOWN_CELL[name])
+        self._offset_ij = (self._offset_ij[0] + int(di), self._offset_ij[1] + int(dj))
+        self.shifts += 1
+        self.revision += 1

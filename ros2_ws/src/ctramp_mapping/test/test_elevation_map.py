@@ -163,6 +163,17 @@ def test_invalid_points_are_dropped_and_counted_rest_fused() -> None:
     assert emap.known[50, 70] and emap.known[50, 71]
 
 
+def test_all_zero_points_are_no_returns_even_without_a_minimum_range() -> None:
+    """ouster-ros sends (0, 0, 0) for no return: it must never be fused as a hit at the sensor."""
+    emap = small_map(max_height_above_sensor_m=2.0, min_point_z_m=-0.5, min_range_m=0.0, max_range_m=20.0)
+    t = np.array([5.0, 5.0, 0.5])
+    good = cell_centres_cloud([(70, 50)], 0.1, t)
+    pts = np.vstack([good, np.zeros((4, 3)), [[np.nan, np.nan, np.nan]]])
+    stats = emap.fuse(pts, EYE, t, 0.0)
+    assert (stats.n_no_return, stats.n_nonfinite, stats.n_out_of_range) == (5, 1, 0)
+    assert stats.n_used == 1 and emap.known.sum() == 1
+
+
 def test_config_validation_names_the_field() -> None:
     with pytest.raises(ValueError, match="cells"):
         ElevationMap(ElevationMapConfig(cells=0))

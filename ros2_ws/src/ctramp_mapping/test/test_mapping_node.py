@@ -120,7 +120,7 @@ def test_node_maps_clouds_and_survives_bad_input(ros_node, spawn) -> None:
     newest = 10.0 + 0.1 * (k - 1)
     sensor = np.array([x_at(k - 1), 5.0, LIDAR_Z_M])
     nan_cloud = np.full((50, 3), np.nan)
-    mixed = np.vstack([world[:10] - sensor, nan_cloud, [[100.0, 0.0, 0.0]]])   # NaN + outside the map
+    mixed = np.vstack([world[:10] - sensor, nan_cloud, [[8.0, 0.0, 0.0]]])   # NaN + beyond the map's edge
 
     def drops() -> dict[str, int]:
         future = client.call_async(Trigger.Request())
@@ -131,13 +131,10 @@ def test_node_maps_clouds_and_survives_bad_input(ros_node, spawn) -> None:
 
     bad_inputs = [  # (what is sent, the drop counter it must raise)
         (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, frame_id="robot2/lidar", stamp_s=newest)), "cloud frame"),
-        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(np.empty((0, 3)), frame_id="robot1/lidar", stamp_s=newest)), "scan rejected"),
-        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(nan_cloud, frame_id="robot1/lidar", stamp_s=newest)), "scan rejected"),
         (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor + [0, 0, 0.5], frame_id="robot1/lidar", stamp_s=newest - 0.5)),
          "scan rejected"),                                                           # out of order
         (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(world - sensor, frame_id="robot1/lidar", stamp_s=newest + 60.0)),
          "no pose"),                                                                 # far past the odometry
-        (lambda: pub_cloud.publish(rc.xyz_to_pointcloud2(mixed, frame_id="robot1/lidar", stamp_s=newest)), "bad points"),
         (lambda: pub_odom.publish(odom_msg(newest - 1.0, 0.0)), "odom"),             # out-of-order odometry
         (lambda: pub_odom.publish(odom_msg(newest + 0.01, 9.0, frame="robot1/odom")), "odom frame"),
     ]
@@ -149,6 +146,36 @@ def test_node_maps_clouds_and_survives_bad_input(ros_node, spawn) -> None:
         assert ros_node.spin_until(lambda: drops().get(key, 0) >= want, 10.0), (key, counts)
         counts = drops()
         assert counts[key] == want, (key, counts)
+
+    # What real LiDARs always send is counted on /diagnostics, neither dropped nor warned about:
+    # an empty sweep, a sweep of no-returns only, and NaN and beyond-the-map points among good ones.
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    name, health = "/robot1/elevation_mapping: mapping", []
+    node.create_subscription(DiagnosticArray, "/diagnostics",
+                             lambda m: health.extend((m.header.stamp, s) for s in m.status if s.name == name), 10)
+
+    def figure(key: str) -> int:
+        return int({kv.key: kv.value for kv in health[-1][1].values}.get(key, 0)) if health else -1
+
+    assert ros_node.spin_until(lambda: figure("points.used") > 0, 10.0), proc.log_path.read_text()
+    base = {k: figure(k) for k in ("clouds.empty", "points.no_return", "points.outside_map")}
+    for cloud in (np.empty((0, 3)), nan_cloud, mixed):
+        pub_cloud.publish(rc.xyz_to_pointcloud2(cloud, frame_id="robot1/lidar", stamp_s=newest))
+    assert ros_node.spin_until(lambda: figure("clouds.empty") >= base["clouds.empty"] + 2
+                               and figure("points.no_return") >= base["points.no_return"] + 100
+                               and figure("points.outside_map") >= base["points.outside_map"] + 1, 10.0), \
+        (base, {kv.key: kv.value for kv in health[-1][1].values} if health else None)
+    assert drops() == counts
+    status = health[-1][1]
+    assert status.hardware_id == "robot1" and status.level in (b"\x01", b"\x02"), status
+    assert "odom" in status.message and "points" not in status.message, status.message   # odometry stopped
+    keys = {kv.key for kv in status.values}
+    assert {"points.rate_hz", "points.age_s", "odom.rate_hz", "odom.age_s", "dropped.cloud_frame", "dropped.odom",
+            "points.out_of_range", "clouds.empty", "map.scans_fused", "checkpoint"} <= keys, keys
+    assert ros_node.spin_until(lambda: len(health) >= 5, 10.0)
+    periods = np.diff([rc.stamp_to_s(stamp) for stamp, _ in health[-5:]])
+    assert 0.5 < float(np.median(periods)) < 1.5, periods       # 1 Hz
     assert proc.poll() is None, proc.log_path.read_text()
     after_msg = {}
     node.create_subscription(HeightMap, "/robot1/elevation_map", lambda m: after_msg.__setitem__("m", m), MAP_QOS)
@@ -159,6 +186,7 @@ def test_node_maps_clouds_and_survives_bad_input(ros_node, spawn) -> None:
     np.testing.assert_allclose(after.elevation, before.elevation, atol=1e-4)
     log = proc.log_path.read_text()
     assert "dropped (cloud frame" in log and "dropped (no pose" in log and "Traceback" not in log
+    assert "bad points" not in log and "empty cloud" not in log and "no usable points" not in log
 
 
 def test_bad_parameter_exits_non_zero_naming_it(spawn) -> None:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ctramp_common.grid_shift import cell_offset
 from ctramp_navigation.frontiers import (Frontier, FrontierConfig, closed_layers, choose_frontier,
                                          expected_information, information_weight)
 from ctramp_navigation.navigator import Navigator, NavState
@@ -46,6 +47,7 @@ class Explorer:
         self._empty = 0
         self._last_check_t = -math.inf
         self._last_empty_t = -math.inf
+        self._goal_origin = (0.0, 0.0)   # map origin when the goal was chosen (its goal_ij's grid)
 
     def update(self, x: float, y: float, t_s: float) -> Frontier | None:
         """Choose a new frontier when needed; returns the goal chosen now (None if unchanged)."""
@@ -80,7 +82,7 @@ class Explorer:
                 self.done, self.reason = True, "no_reachable_frontier"
             return None
         self._empty = 0
-        self.goal = choice
+        self.goal, self._goal_origin = choice, self.nav.map_geometry[1]
         self.nav.set_waypoints(np.asarray([choice.goal_xy]))
         return choice
 
@@ -96,8 +98,13 @@ class Explorer:
         self.nav.set_waypoints(np.zeros((0, 2)))
 
     def _goal_exhausted(self, layers) -> bool:
-        i, j = self.goal.goal_ij
-        res = self.nav.map_geometry[0]
+        res, origin = self.nav.map_geometry
+        moved = cell_offset(self._goal_origin, origin, res)   # a rolling map moved since the choice
+        if moved is None:
+            return False
+        i, j = self.goal.goal_ij[0] - moved[0], self.goal.goal_ij[1] - moved[1]
+        if not (0 <= i < layers.observed.shape[1] and 0 <= j < layers.observed.shape[0]):
+            return False   # off the map now: the navigator skips it as outside_map
         r = max(1, int(round(self.cfg.frontiers.sensor_range_m / res)))
         w = information_weight(closed_layers(layers, res, self.cfg.frontiers.gap_closing_m))
         ny, nx = w.shape

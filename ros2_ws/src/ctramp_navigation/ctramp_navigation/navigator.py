@@ -18,6 +18,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ctramp_common.grid_shift import cell_offset, shifted
 from ctramp_navigation.costmap import (Costmap, build_costmap, disc_mask, obstacle_layer_from_elevation,
                                        obstacle_layer_from_grid)
 from ctramp_navigation.navigator_config import NavEvent, NavigatorConfig, NavState
@@ -62,6 +63,16 @@ class Navigator:
         self._stats = {"plans": 0, "plan_failures": 0, "recoveries": 0, "reached": 0,
                        "skipped": 0}
         self._reset_goal_state(None)
+
+    def reconfigure(self, cfg: NavigatorConfig) -> None:
+        """Use cfg from the next command on (a live parameter change): new speeds and limits at once,
+        and a new plan when the costmap or planner settings changed. ValueError on a bad cfg."""
+        cfg.validate()
+        replan = cfg.costmap != self.cfg.costmap or cfg.planner != self.cfg.planner
+        self.cfg = cfg
+        self._follower.cfg = cfg.follower
+        if replan:
+            self._last_plan_t = -math.inf   # the periodic replan is due now
 
     # ----------------------------------------------------------------- inputs
     def set_waypoints(self, xy: np.ndarray, loop: bool | None = None) -> None:
@@ -111,12 +122,15 @@ class Navigator:
         obstacle, unknown = obstacle_layer_from_elevation(heights, resolution_m)
         self._set_layers(obstacle, unknown, resolution_m, origin_xy)
 
-    def update_prediction(self, height: np.ndarray, confidence: np.ndarray, stamp_s: float) -> bool:
-        """Predicted heightmap (NaN unknown) + confidence [0..1] on the map's grid, made at stamp_s.
+    def update_prediction(self, height: np.ndarray, confidence: np.ndarray, stamp_s: float,
+                          origin_xy: tuple[float, float] | None = None) -> bool:
+        """Predicted heightmap (NaN unknown) + confidence [0..1] made at stamp_s on a grid of the
+        map's shape at origin_xy (None: the map's origin). A rolling map may have moved since the
+        prediction was made: it is moved onto the map's grid by whole cells (what falls off is lost).
 
         Returns False (and keeps the prediction in use) when stamp_s is older than the stamp of the
         prediction in use: it was made for a map version already superseded. Raises ValueError
-        when there is no map yet or the shapes differ from it.
+        when there is no map yet, the shapes differ from it, or its origin is not whole cells away.
         """
         if self._obstacle is None:
             raise ValueError("prediction before any map: its grid cannot be checked")
@@ -125,7 +139,11 @@ class Navigator:
             raise ValueError(f"prediction {h.shape} / confidence {c.shape} != map {self._obstacle.shape}")
         if stamp_s < self._prediction_stamp_s:
             return False
-        self._prediction, self._prediction_stamp_s = (h, c), float(stamp_s)
+        moved = self._on_map_grid(h, c, self._origin_xy if origin_xy is None else origin_xy)
+        if moved is None:
+            raise ValueError(f"prediction origin {tuple(origin_xy)} is not whole cells from the map's "
+                             f"{self._origin_xy} at {self._resolution_m:g} m")
+        self._prediction, self._prediction_stamp_s = moved, float(stamp_s)
         self._map_version += 1
         return True
 
@@ -133,13 +151,27 @@ class Navigator:
         self._prediction, self._prediction_stamp_s = None, -math.inf
         self._map_version += 1
 
+    def _on_map_grid(self, h: np.ndarray, c: np.ndarray, origin_xy: tuple[float, float]
+                     ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Prediction layers made at origin_xy, on the current map's grid (None: another lattice)."""
+        d = cell_offset(origin_xy, self._origin_xy, self._resolution_m)
+        if d is None:
+            return None
+        return (h, c) if d == (0, 0) else (shifted(h, *d, np.nan), shifted(c, *d, 0.0))
+
     def _set_layers(self, obstacle: np.ndarray, unknown: np.ndarray, resolution_m: float,
                     origin_xy: tuple[float, float]) -> None:
-        if self._prediction is not None and self._prediction[0].shape != obstacle.shape:
-            self._prediction, self._prediction_stamp_s = None, -math.inf  # another grid
+        before = (self._resolution_m, self._origin_xy)
         self._obstacle, self._unknown = obstacle, unknown
         self._resolution_m = float(resolution_m)
         self._origin_xy = (float(origin_xy[0]), float(origin_xy[1]))
+        if self._prediction is not None:   # a rolling map moved: the prediction moves with it
+            same = self._prediction[0].shape == obstacle.shape and before[0] == self._resolution_m
+            moved = self._on_map_grid(*self._prediction, before[1]) if same else None
+            if moved is None:
+                self._prediction, self._prediction_stamp_s = None, -math.inf  # another grid
+            else:
+                self._prediction = moved
         self._map_version += 1
 
     # ---------------------------------------------------------------- control

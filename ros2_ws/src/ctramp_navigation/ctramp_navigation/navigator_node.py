@@ -18,6 +18,7 @@ Publishes cmd_vel at control_rate_hz, `plan` (nav_msgs/Path) on every new plan a
 skipped|finished|waiting, reason, counts) on every event and once a second. JSON in a String,
 because no standard message carries a waypoint goal's index, position and skip reason without
 an action server, and the topic CLI and recorder read it as is. Zero cmd_vel on shutdown.
+Health on /diagnostics at 1 Hz (inputs, drops by reason, goal and checkpoint state).
 
     ctramp-navigator --ros-args -r __ns:=/robot1 -p waypoints:="[5.0, 5.0, 20.0, 8.0]"
 """
@@ -31,36 +32,38 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.node import Node
 from std_msgs.msg import String
 
 from ctramp_common.atomic_file import CheckpointError
 from ctramp_common.conversions import heightmap_from_msg, occupancy_grid_to_array, path_msg, stamp_to_s
+from ctramp_common.diagnostics import OK, WARN, NodeHealth
+from ctramp_common.diagnostics_publisher import DiagnosticsPublisher
+from ctramp_common.live_parameters import declare_parameters
 from ctramp_common.node_runtime import run_node
+from ctramp_common.parameters import specs_from_table
 from ctramp_common.qos import MAP_QOS, SENSOR_QOS, STATUS_QOS
 from ctramp_common.transforms import quat_to_yaw
 from ctramp_msgs.msg import HeightMap
 from ctramp_navigation.exploration import Explorer
 from ctramp_navigation.map_inputs import ahead_of_clock, grid_problem, status_body
 from ctramp_navigation.navigator import Navigator, NavState
-from ctramp_navigation.navigator_params import (PARAMETERS, explorer_config, given_waypoints, navigator_config,
-                                                sample_waypoints)
+from ctramp_navigation.navigator_params import (PARAMETERS, RULES, explorer_config, given_waypoints,
+                                                navigator_config, sample_waypoints)
 from ctramp_navigation.progress_checkpoint import NavProgress, ProgressCheckpointer, apply_progress, capture_progress
+
+
+# /diagnostics levels: [s] of node clock since the newest message, WARN then ERROR
+ODOM_LATE_S, ODOM_STOPPED_S = 1.0, 5.0
+MAP_LATE_S, MAP_STOPPED_S = 5.0, 30.0
 
 
 class NavigatorNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("navigator", **kwargs)
-        p = {}
-        for name, (default, desc) in PARAMETERS.items():
-            # an empty-list default has no type: let waypoints take any array (int or float)
-            descriptor = ParameterDescriptor(description=desc, dynamic_typing=default == [])
-            p[name] = self.declare_parameter(name, default, descriptor).value
-        self.p = p
-        if not p["checkpoint_period_s"] > 0:
-            raise ValueError(f"parameter checkpoint_period_s must be > 0, got {p['checkpoint_period_s']}")
+        self.params = declare_parameters(self, specs_from_table(PARAMETERS, RULES), apply=self._apply_parameters)
+        self.p = p = self.params.values   # kept current by every accepted ros2 param set
         self.robot_id = p["robot_id"] or self.get_namespace().strip("/").replace("/", "_") or "robot"
         self.checkpoints = ProgressCheckpointer(p["checkpoint_dir"], self.robot_id) if p["checkpoint_dir"] else None
         self.nav = Navigator(navigator_config(p))  # raises ValueError naming the bad field
@@ -75,6 +78,10 @@ class NavigatorNode(Node):
         self.maps: dict[str, tuple[float, OccupancyGrid]] = {}
         self.map_in_use: tuple[str, float] | None = None
         self.published_plans = -1
+        self.diag = DiagnosticsPublisher(self, "navigation", self.robot_id, on_report=self._report_health)
+        self.diag.add_input("odom", ODOM_LATE_S, ODOM_STOPPED_S)
+        self.diag.add_input(p["map_topic"], MAP_LATE_S, MAP_STOPPED_S)
+        self._checkpoint_state: tuple[str, int] = ("off", OK)
         self.cmd_pub = self.create_publisher(Twist, "cmd_vel", 10)
         self.plan_pub = self.create_publisher(Path, "plan", MAP_QOS)
         self.status_pub = self.create_publisher(String, "goal_status", STATUS_QOS)
@@ -98,25 +105,35 @@ class NavigatorNode(Node):
         self._route_restored = restored
         if self.checkpoints is not None:
             self.create_timer(p["checkpoint_period_s"], self.save_checkpoint)
-        self.create_timer(1.0 / p["control_rate_hz"], self._on_control)
+        self._control_timer = self.create_timer(1.0 / p["control_rate_hz"], self._on_control)
         self.create_timer(1.0, lambda: self._publish_status(None))
         self.get_logger().info(f"navigator up: {len(wp)} waypoints given, map "
                                f"'{p['map_topic']}' / '{p['working_map_topic']}'")
 
+    def _apply_parameters(self, p: dict[str, Any], changed: dict[str, Any]) -> None:
+        """A live change: the navigator takes its new config at once (ValueError naming a bad field)."""
+        self.nav.reconfigure(navigator_config(p))
+        if "control_rate_hz" in changed:
+            self.destroy_timer(self._control_timer)
+            self._control_timer = self.create_timer(1.0 / p["control_rate_hz"], self._on_control)
+        self.get_logger().info(f"parameters set: {changed}")
+
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _warn(self, text: str) -> None:
+    def _warn(self, text: str, reason: str = "bad input") -> None:
         self.bad_input += 1
+        self.diag.dropped(reason)
         self.get_logger().warning(f"{text} (bad inputs so far: {self.bad_input})",
                                   throttle_duration_sec=5.0)
 
     # ------------------------------------------------------------ callbacks
     def _on_odom(self, msg: Odometry) -> None:
+        self.diag.received("odom")
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
         vals = (p.x, p.y, q.x, q.y, q.z, q.w)
         if not all(math.isfinite(v) for v in vals) or (q.x, q.y, q.z, q.w) == (0, 0, 0, 0):
-            self._warn("odometry with a non-finite pose or zero quaternion ignored")
+            self._warn("odometry with a non-finite pose or zero quaternion ignored", "odom")
             return
         self.pose = (p.x, p.y, quat_to_yaw((q.x, q.y, q.z, q.w)))
         self.pose_t = self._now_s()
@@ -132,22 +149,24 @@ class NavigatorNode(Node):
         now = self._now_s()
         for which in [k for k, (stamp, _) in self.maps.items() if ahead_of_clock(stamp, now)]:
             self._warn(f"held {which} map stamped {self.maps.pop(which)[0]:.3f} s, ahead of the clock "
-                       f"({now:.3f} s): forgotten")
+                       f"({now:.3f} s): forgotten", "future input")
             if self.map_in_use and self.map_in_use[0] == which:
                 self.map_in_use = None
         if ahead_of_clock(self.prediction_stamp, now):
-            self._warn(f"prediction in use stamped {self.prediction_stamp:.3f} s, ahead of the clock: forgotten")
+            self._warn(f"prediction in use stamped {self.prediction_stamp:.3f} s, ahead of the clock: forgotten",
+                       "future input")
             self.nav.clear_prediction()
             self.prediction_stamp = None
 
     def _on_map(self, which: str, msg: OccupancyGrid) -> None:
+        self.diag.received(self.p["map_topic"] if which == "obstacles" else self.p["working_map_topic"])
         self._forget_future_inputs()
         problem = self._map_problem(msg)
         held = self.maps.get(which)
         if not problem and held is not None and stamp_to_s(msg.header.stamp) < held[0]:
             problem = f"stamp {stamp_to_s(msg.header.stamp):.3f} s is older than the held map's ({held[0]:.3f} s)"
         if problem:
-            self._warn(f"{which} map ignored: {problem}")
+            self._warn(f"{which} map ignored: {problem}", f"{which} map")
             return
         self.maps[which] = (stamp_to_s(msg.header.stamp), msg)
         if self.prediction_stamp is not None:
@@ -164,6 +183,7 @@ class NavigatorNode(Node):
         self.nav.update_map(occupancy_grid_to_array(chosen), chosen.info.resolution, (o.x, o.y))
 
     def _on_prediction(self, msg: HeightMap) -> None:
+        self.diag.received(self.p["prediction_topic"])
         try:
             hm = heightmap_from_msg(msg)
             if hm.confidence is None:
@@ -175,13 +195,13 @@ class NavigatorNode(Node):
                 return  # nothing observed yet to put it under; the next prediction will do
             if self.map_in_use and self.map_in_use[0] != "obstacles":
                 self._use_own_map()
-            if not self.nav.update_prediction(hm.elevation, hm.confidence, hm.stamp_s):
+            if not self.nav.update_prediction(hm.elevation, hm.confidence, hm.stamp_s, hm.origin_xy_m):
                 self.get_logger().warning(
                     f"prediction stamped {hm.stamp_s:.2f} s ignored: made for a map version already "
                     f"superseded (prediction in use: {self.prediction_stamp:.2f} s)", throttle_duration_sec=5.0)
                 return
         except ValueError as exc:
-            self._warn(f"prediction ignored: {exc}")
+            self._warn(f"prediction ignored: {exc}", "prediction")
             return
         self.prediction_stamp = hm.stamp_s
 
@@ -195,12 +215,12 @@ class NavigatorNode(Node):
         try:
             hm = heightmap_from_msg(msg)
         except ValueError as exc:
-            self._warn(f"ground truth ignored: {exc}")
+            self._warn(f"ground truth ignored: {exc}", "ground truth")
             return
         if (msg.header.frame_id != self.p["frame_id"] or not np.isfinite([*hm.origin_xy_m, hm.resolution_m]).all()
                 or hm.resolution_m <= 0):
             self._warn(f"ground truth ignored: frame '{msg.header.frame_id}' (expected '{self.p['frame_id']}'), "
-                       f"origin {hm.origin_xy_m}, resolution {hm.resolution_m}")
+                       f"origin {hm.origin_xy_m}, resolution {hm.resolution_m}", "ground truth")
             return
         self.gt = hm
         if self._route_restored:
@@ -219,7 +239,7 @@ class NavigatorNode(Node):
                                   self.p["waypoint_min_sep_m"], seed)
             self.nav.set_waypoints(xy)
         except ValueError as exc:
-            self._warn(f"ground truth ignored: {exc}")
+            self._warn(f"ground truth ignored: {exc}", "ground truth")
             return False
         self.routes += 1
         self.get_logger().info(f"sampled waypoints, route {self.routes} (seed {seed}): {np.round(xy, 2).tolist()}")
@@ -277,6 +297,22 @@ class NavigatorNode(Node):
                            self.explorer.reached if self.explorer else None, self._now_s())
         self.status_pub.publish(String(data=json.dumps(body)))
 
+    def _report_health(self, health: NodeHealth) -> None:
+        nav = self.nav
+        health.set("goal.state", nav.state.value)
+        health.set("goal.index", nav.goal_index)
+        health.set("map_in_use", self.map_in_use[0] if self.map_in_use else "none")
+        health.set("prediction_in_use", self.prediction_stamp is not None)
+        for key, value in nav.stats.items():
+            health.set(f"nav.{key}", value)
+        state, level = self._checkpoint_state
+        if state == "off" and self.checkpoints is not None:
+            state = "none to restore"
+        health.set("checkpoint", state, level, f"checkpoint: {state}")
+        if self.checkpoints is not None:
+            health.set("checkpoint.path", str(self.checkpoints.path))
+            health.set("checkpoint.saves", self.checkpoints.saves)
+
     # ------------------------------------------------------- crash recovery
     def _progress(self) -> NavProgress:
         return capture_progress(self.robot_id, self.p["task"], self.nav, self.explorer, self.routes)
@@ -291,8 +327,10 @@ class NavigatorNode(Node):
             apply_progress(progress, self.nav, self.explorer)
         except (CheckpointError, ValueError) as exc:
             self.get_logger().warning(f"navigator checkpoint refused, starting the route afresh: {exc}")
+            self._checkpoint_state = (f"refused ({exc}), route started afresh", WARN)
             return False
         self.routes = progress.routes
+        self._checkpoint_state = ("restored", OK)
         self.get_logger().info(f"restored {self.checkpoints.path}: goal {progress.goal_index + 1} of "
                                f"{len(progress.waypoints)}, {progress.stats['reached']} reached, route {progress.routes}")
         return bool(len(progress.waypoints)) or self.explorer is not None
@@ -301,8 +339,10 @@ class NavigatorNode(Node):
         if self.checkpoints is None:
             return
         try:
-            self.checkpoints.save_if_changed(self._progress())
+            if self.checkpoints.save_if_changed(self._progress()):
+                self._checkpoint_state = ("saved", OK)
         except OSError as exc:
+            self._checkpoint_state = (f"cannot write: {exc}", WARN)
             self.get_logger().warning(f"could not write {self.checkpoints.path}: {exc}", throttle_duration_sec=30.0)
 
     def on_shutdown(self) -> None:

@@ -1,4 +1,5 @@
-"""The navigator node's parameters (name -> default, description) and what they build.
+"""The navigator node's parameters (name -> default, description), which may change live (RULES), and
+what they build.
 
 Plain Python (no rclpy): the node declares PARAMETERS and calls these; every check raises
 ValueError naming the parameter (run_node turns it into exit code 2).
@@ -11,7 +12,7 @@ import numpy as np
 
 from ctramp_navigation.costmap import CostmapConfig
 from ctramp_navigation.exploration import ExplorerConfig
-from ctramp_navigation.frontiers import FrontierConfig
+from ctramp_navigation.frontiers import SCORINGS, FrontierConfig
 from ctramp_navigation.navigator import NavigatorConfig
 from ctramp_navigation.pure_pursuit import PurePursuitConfig
 from ctramp_navigation.traversability import HeightField, largest_traversable_region, sample_points
@@ -46,7 +47,8 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "unknown_is_obstacle": (False, "plan pessimistically through unknown cells"),
     "unknown_cost": (-1.0, "extra soft cost of an unknown cell (x step length; 0 = optimistic); predicted free "
                      "cells pay it times (1 - confidence), so > 0 makes the planner prefer where a peer drove; "
-                     "< 0 = the task's default (TASK_UNKNOWN_COST: 2.0 for waypoints and patrol, 0.0 for explore)"),
+                     "< 0 = the task's default (TASK_UNKNOWN_COST: 2.0 for waypoints and patrol, 0.0 for explore); "
+                     "above 10 use unknown_is_obstacle"),
     "lookahead_m": (0.9, "[m] pure-pursuit lookahead"),
     "cruise_speed_mps": (1.0, "[m/s] forward speed on straight stretches"),
     "max_speed_mps": (2.0, "[m/s] hard speed limit (Jackal top speed)"),
@@ -103,6 +105,37 @@ def navigator_config(p: dict[str, Any]) -> NavigatorConfig:
 
 
 TASKS = tuple(TASK_UNKNOWN_COST)
+
+_LIVE = {"dynamic": True}
+# what may change while the navigator runs (ros2 param set: costs, speeds, limits) and the values each
+# parameter takes; the rest is read-only. Cross-field rules (inflation >= robot radius) are
+# navigator_config's.
+RULES: dict[str, dict[str, Any]] = {
+    "control_rate_hz": {**_LIVE, "gt": 0.0, "le": 100.0},
+    "task": {"choices": TASKS},
+    "frontier_scoring": {"choices": SCORINGS},
+    "sensor_range_m": {"gt": 0.0},
+    "num_waypoints": {"ge": 0},
+    "waypoint_min_sep_m": {"ge": 0.0},
+    "loop": _LIVE,
+    "odom_timeout_s": {**_LIVE, "gt": 0.0},
+    "goal_tolerance_m": {**_LIVE, "gt": 0.0},
+    "robot_radius_m": {**_LIVE, "ge": 0.0},
+    "inflation_radius_m": {**_LIVE, "ge": 0.0},
+    "border_wall_m": {**_LIVE, "ge": 0.0},
+    "unknown_is_obstacle": _LIVE,
+    "unknown_cost": {**_LIVE, "le": 10.0},
+    "lookahead_m": {**_LIVE, "gt": 0.0},
+    "cruise_speed_mps": {**_LIVE, "gt": 0.0},
+    "max_speed_mps": {**_LIVE, "gt": 0.0},
+    "max_yaw_rate_rps": {**_LIVE, "gt": 0.0},
+    "replan_period_s": {**_LIVE, "gt": 0.0},
+    "stuck_timeout_s": {**_LIVE, "gt": 0.0},
+    "max_recoveries_per_goal": {**_LIVE, "ge": 0},
+    "max_plan_failures": {**_LIVE, "ge": 1},
+    "goal_timeout_s": {**_LIVE, "ge": 0.0},
+    "checkpoint_period_s": {"gt": 0.0},
+}
 
 
 def explorer_config(p: dict[str, Any]) -> ExplorerConfig | None:

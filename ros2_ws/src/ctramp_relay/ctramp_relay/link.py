@@ -94,6 +94,13 @@ class RadioLink:
         self._heightmap_bytes = heightmap_bytes(config.heightmap_width_cells, config.heightmap_height_cells,
                                                 config.heightmap_layers, config.frame_id)
 
+    def reconfigure(self, config: RadioConfig) -> None:
+        """Use config from the next step on (RadioNetwork.reconfigure checks which fields may change);
+        a smaller bandwidth bucket keeps at most its new depth of tokens."""
+        self.config = config
+        self._burst_bytes = config.bandwidth_bytes_per_s * config.bandwidth_burst_s
+        self._tokens = min(self._tokens, self._burst_bytes)
+
     # --- queries -------------------------------------------------------------
     def count(self, state: int) -> int:
         return int(np.count_nonzero(self._state == state))

@@ -53,6 +53,22 @@ class RadioNetwork:
         self.links = {(s, d): RadioLink(s, d, self.config, int(sequence_base))
                       for s, d in itertools.permutations(self.robot_ids, 2)}
 
+    def reconfigure(self, config: RadioConfig) -> None:
+        """Take a new config at once (a live parameter change): range gates, fault model, chunking.
+
+        ValueError when a field that shapes the stored state changes (trajectory capacity,
+        dropout, seed, accounting geometry, frame): those are fixed for the network's life."""
+        fixed = ("max_trajectory_points", "dropout_segments_frac", "dropout_probability", "dropout_block_points",
+                 "heightmap_width_cells", "heightmap_height_cells", "heightmap_layers", "frame_id", "seed")
+        changed = [f for f in fixed if getattr(config, f) != getattr(self.config, f)]
+        if changed:
+            raise ValueError(f"{', '.join(changed)} cannot change while the relay runs")
+        self.config = config
+        for gate in self.gates.values():
+            gate.comm_range_m, gate.hysteresis_m = config.comm_range_m, config.hysteresis_m
+        for link in self.links.values():
+            link.reconfigure(config)
+
     # --- inputs ---------------------------------------------------------------
     def update_position(self, robot_id: str, x: float, y: float) -> str:
         """Record a robot's position; returns a rejection reason or ""."""

@@ -21,7 +21,6 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -30,7 +29,11 @@ from std_msgs.msg import String
 
 from ctramp_msgs.msg import PeerTrajectoryUpdate, Trajectory
 from ctramp_common.conversions import float32_array, float64_array
+from ctramp_common.diagnostics import NodeHealth
+from ctramp_common.diagnostics_publisher import DiagnosticsPublisher
+from ctramp_common.live_parameters import declare_parameters
 from ctramp_common.node_runtime import run_node
+from ctramp_common.parameters import specs_from_table
 from ctramp_common.qos import PEER_QOS, SENSOR_QOS, TRAJECTORY_QOS
 from ctramp_relay import RadioConfig, RadioNetwork, Transmission
 from ctramp_relay.network import incarnation_sequence_base
@@ -65,6 +68,32 @@ _PARAMS: dict[str, tuple[Any, str]] = {
     "heightmap_layers": (1, "float32 layers (1..3) of that heightmap"),
     "seed": (0, "seed of the fault model (drops, random dropout)"),
 }
+_LIVE = {"dynamic": True}
+# what may change while the relay runs (ros2 param set) and the values each parameter takes
+_RULES: dict[str, dict[str, Any]] = {
+    "num_robots": {"ge": 0},
+    "position_source": {"choices": ("trajectory", "odom")},
+    "tick_rate_hz": {**_LIVE, "gt": 0.0, "le": 100.0},
+    "diagnostics_rate_hz": {**_LIVE, "gt": 0.0, "le": 100.0},
+    "comm_range_m": {**_LIVE, "gt": 0.0},
+    "hysteresis_m": {**_LIVE, "ge": 0.0},
+    "drop_probability": {**_LIVE, "ge": 0.0, "le": 1.0},
+    "latency_s": {**_LIVE, "ge": 0.0},
+    "bandwidth_bytes_per_s": {**_LIVE, "ge": 0.0},
+    "bandwidth_burst_s": {**_LIVE, "gt": 0.0},
+    "max_points_per_msg": {**_LIVE, "ge": 1},
+    "dropout_segments": {"check": lambda v: "needs start/end pairs" if len(v) % 2 else ""},
+    "dropout_probability": {"ge": 0.0, "le": 1.0},
+    "dropout_block_points": {"ge": 1},
+    "max_trajectory_points": {"ge": 1},
+    "heightmap_width_cells": {"ge": 1},
+    "heightmap_height_cells": {"ge": 1},
+    "heightmap_layers": {"ge": 1, "le": 3},
+}
+_RADIO_FIELDS = ("comm_range_m", "hysteresis_m", "drop_probability", "latency_s", "bandwidth_bytes_per_s",
+                 "bandwidth_burst_s", "max_points_per_msg", "dropout_probability", "dropout_block_points",
+                 "max_trajectory_points", "heightmap_width_cells", "heightmap_height_cells", "heightmap_layers",
+                 "seed")
 
 
 def update_msg(tx: Transmission, stamp: Any, frame_id: str) -> PeerTrajectoryUpdate:
@@ -87,38 +116,30 @@ def update_msg(tx: Transmission, stamp: Any, frame_id: str) -> PeerTrajectoryUpd
     return msg
 
 
+def _radio_config(p: dict[str, Any]) -> RadioConfig:
+    """The radio config of the relay's parameters; ValueError naming the bad one."""
+    segs = list(p["dropout_segments"] or [])  # declared by type only: None when unset
+    try:
+        return RadioConfig(**{k: p[k] for k in _RADIO_FIELDS},
+                           dropout_segments_frac=tuple(zip(segs[0::2], segs[1::2])))
+    except ValueError as exc:
+        text = str(exc).replace("dropout_segments_frac", "dropout_segments")
+        raise ValueError(f"invalid relay parameter: {text}") from exc
+
+
 class RelayNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("relay", **kwargs)
-        p = {}
-        for name, (default, description) in _PARAMS.items():
-            p[name] = self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+        self.params = declare_parameters(self, specs_from_table(_PARAMS, _RULES), apply=self._apply_parameters)
+        p = self.params.values
         self.robot_ids = ([f"robot{k}" for k in range(1, p["num_robots"] + 1)] if p["num_robots"] > 0
                           else list(p["robot_ids"]))
         for rid in self.robot_ids:
             if not _ROBOT_ID.fullmatch(rid):
                 raise ValueError(f"parameter robot_ids: {rid!r} is not a valid robot id (letters, digits, _)")
-        if p["position_source"] not in ("trajectory", "odom"):
-            raise ValueError(f"parameter position_source must be 'trajectory' or 'odom', got {p['position_source']!r}")
         self.positions_from_trajectory = p["position_source"] == "trajectory"
-        for name in ("tick_rate_hz", "diagnostics_rate_hz"):
-            if not p[name] > 0.0:
-                raise ValueError(f"parameter {name} must be > 0, got {p[name]}")
-        segs = list(p["dropout_segments"] or [])  # declared by type only: None when unset
-        if len(segs) % 2:
-            raise ValueError(f"parameter dropout_segments needs start/end pairs, got {segs}")
-        try:
-            cfg = RadioConfig(
-                **{k: p[k] for k in ("comm_range_m", "hysteresis_m", "drop_probability", "latency_s",
-                                     "bandwidth_bytes_per_s", "bandwidth_burst_s", "max_points_per_msg",
-                                     "dropout_probability", "dropout_block_points", "max_trajectory_points",
-                                     "heightmap_width_cells", "heightmap_height_cells", "heightmap_layers",
-                                     "seed")},
-                dropout_segments_frac=tuple(zip(segs[0::2], segs[1::2])))
-            self.network = RadioNetwork(self.robot_ids, cfg, incarnation_sequence_base(time.time()))
-        except ValueError as exc:
-            text = str(exc).replace("dropout_segments_frac", "dropout_segments")
-            raise ValueError(f"invalid relay parameter: {text}") from exc
+        cfg = _radio_config(p)
+        self.network = RadioNetwork(self.robot_ids, cfg, incarnation_sequence_base(time.time()))
         self.rejected: dict[str, int] = {r: 0 for r in self.robot_ids}
         self.serialized_bytes = {link: 0 for link in self.network.links}
         self._peer_pubs = {r: self.create_publisher(
@@ -133,16 +154,32 @@ class RelayNode(Node):
                 self.create_subscription(Odometry, f"/{r}/odom", lambda msg, r=r: self._on_odom(r, msg),
                                          SENSOR_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/relay/diagnostics", 10)
-        self.create_timer(1.0 / p["tick_rate_hz"], self._tick)
-        self.create_timer(1.0 / p["diagnostics_rate_hz"], self._publish_diagnostics)
+        # the relay's own health on /diagnostics (inputs per robot: optional, a parked robot's
+        # trajectory does not change); the per-link figures stay on /relay/diagnostics
+        self.diag = DiagnosticsPublisher(self, "relay", "relay", on_report=self._report_health)
+        self._tick_timer = self.create_timer(1.0 / p["tick_rate_hz"], self._tick)
+        self._diag_timer = self.create_timer(1.0 / p["diagnostics_rate_hz"], self._publish_diagnostics)
         self.get_logger().info(f"relaying trajectories between {self.robot_ids} within {cfg.comm_range_m} m")
+
+    def _apply_parameters(self, p: dict[str, Any], changed: dict[str, Any]) -> None:
+        """A live change: the radio takes its new config at once, a new rate restarts its timer."""
+        self.network.reconfigure(_radio_config(p))
+        if "tick_rate_hz" in changed:
+            self.destroy_timer(self._tick_timer)
+            self._tick_timer = self.create_timer(1.0 / p["tick_rate_hz"], self._tick)
+        if "diagnostics_rate_hz" in changed:
+            self.destroy_timer(self._diag_timer)
+            self._diag_timer = self.create_timer(1.0 / p["diagnostics_rate_hz"], self._publish_diagnostics)
+        self.get_logger().info(f"parameters set: {changed}")
 
     def _reject(self, robot_id: str, what: str, reason: str) -> None:
         self.rejected[robot_id] += 1
+        self.diag.dropped(f"{robot_id} {what}")
         self.get_logger().warning(f"rejected {what} on /{robot_id}: {reason} "
                                   f"({self.rejected[robot_id]} rejected so far)", throttle_duration_sec=5.0)
 
     def _on_trajectory(self, robot_id: str, msg: Trajectory) -> None:
+        self.diag.received(f"/{robot_id}/trajectory")
         result = self.network.update_trajectory(robot_id, msg.first_index, msg.stamps, msg.x, msg.y, msg.z,
                                                 claimed_robot_id=msg.robot_id)
         if not result.accepted:
@@ -168,6 +205,7 @@ class RelayNode(Node):
             self.get_logger().info(f"{why}: resending {n} trajectory points to {robot_id}")
 
     def _on_odom(self, robot_id: str, msg: Odometry) -> None:
+        self.diag.received(f"/{robot_id}/odom")
         pos = msg.pose.pose.position
         reason = self.network.update_position(robot_id, pos.x, pos.y)
         if reason:
@@ -199,6 +237,12 @@ class RelayNode(Node):
             status.values = [KeyValue(key=k, value=str(v)) for k, v in figures.items()]
             out.status.append(status)
         self._diag_pub.publish(out)
+
+    def _report_health(self, health: NodeHealth) -> None:
+        links = self.network.links
+        health.set("links", len(links))
+        health.set("links_in_range", sum(bool(self.network.in_range(src, dst)) for src, dst in links))
+        health.set("messages_delivered", sum(link.stats.messages_delivered for link in links.values()))
 
     def summary(self) -> str:
         lines = []

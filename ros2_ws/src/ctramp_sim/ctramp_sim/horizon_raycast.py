@@ -25,6 +25,10 @@ triangle is solved on the triangles a little before and after it; the few left (
 ground the ray passes beside) are cast again on their own track, which is exact for them.
 What remains is a ray whose first crossing lies before its track's and is not found by those:
 tests/test_horizon_raycast.py measures agreement with pybullet's rays on level and tilted sensors.
+The tilt is the robot's attitude plus the LiDAR's mounting pitch: agreement is >= 0.98 of the
+rays up to 10 deg and >= 0.97 up to 20-30 deg (16-128 rings, measured on rough terrain), so
+mounts pitched more than MAX_MOUNT_PITCH_DEG are refused (SimWorld, the sim's parameters): cast
+those with the heightfield or pybullet caster, which are exact per ray.
 
 Boxes (static obstacles, other robots' chassis) are intersected exactly (heightfield_raycast.
 box_hits) on the rays of the azimuths that can reach them.
@@ -39,6 +43,7 @@ _SLOPE_LIMIT = 4.0           # slopes are clipped to +-this; steeper beams (> 76
 _KEY_SCALE = 2.0 ** 15       # slope quantum of the integer keys: 3e-5, 0.4 mm of height at 12 m
 _KEY_GAP = 2 ** 18           # > 2 * _SLOPE_LIMIT * _KEY_SCALE: the key range of one track
 _OWN_TRACKS_AT_ONCE = 128    # up to this many rays on their own track: one pass to max range
+MAX_MOUNT_PITCH_DEG = 20.0   # steeper mounts: heightfield or pybullet (see the module docstring)
 _KEY_LOW, _KEY_TOP = np.float32(_SLOPE_LIMIT * _KEY_SCALE), np.float32(2 * _SLOPE_LIMIT * _KEY_SCALE - 1)
 
 

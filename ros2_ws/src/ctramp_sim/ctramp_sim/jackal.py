@@ -10,6 +10,7 @@ z up; lidar_link (the VLP-16 optical centre) is fixed above it at JackalSpec.lid
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,6 +61,11 @@ def _cylinder_inertia_y(m: float, r: float, w: float) -> str:
     """Cylinder whose axis is y (a wheel)."""
     side = m * (3 * r * r + w * w) / 12
     return f'<inertia ixx="{side:.6f}" iyy="{m * r * r / 2:.6f}" izz="{side:.6f}" ixy="0" ixz="0" iyz="0"/>'
+
+
+def jackal_with_lidar_height(height_m: float, spec: JackalSpec = JackalSpec()) -> JackalSpec:
+    """spec with the LiDAR's optical centre height_m above level ground (its chassis top is spec.height_m)."""
+    return dataclasses.replace(spec, lidar_mount_height_m=round(height_m - spec.height_m, 6))
 
 
 def chassis_box(spec: JackalSpec = JackalSpec()) -> tuple[float, tuple[float, float, float]]:

@@ -6,13 +6,21 @@ once in the sensor frame; per scan only a rotation and a scale are applied.
 
 Rays start at min_range_m from the sensor: the robot's own body lies within that radius,
 so rays neither hit it nor lose the scene behind it (hits on excluded bodies are still
-filtered by body id). Rays that hit nothing within max_range_m are dropped.
+filtered by body id). Rays that hit nothing within max_range_m are dropped, and each return is
+lost with probability dropout_prob (absorbed or specular returns of a real sensor).
+
+The sensor frame (robotN/lidar) is the mount frame: x forward, z up along the spin axis. It sits
+at JackalSpec.lidar_offset_m in base_link, rotated by the mount (LidarConfig.mount_pitch_deg about
+base_link's y axis; positive pitches the front down, REP-103). The sim publishes exactly that
+mount on /tf_static (SimWorld.lidar_extrinsic).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+
+from ctramp_common.frames import rpy_to_rotation
 
 MAX_RAYS_PER_BATCH = 16383  # pybullet returns at most this many results per rayTestBatch call
 
@@ -28,6 +36,8 @@ class LidarConfig:
     range_noise_sigma_m: float = 0.01
     num_threads: int = 2              # rayTestBatch threads (0 = let Bullet decide)
     seed: int = 0                     # noise generator seed
+    mount_pitch_deg: float = 0.0      # sensor pitch in base_link, about y; + = front down [deg]
+    dropout_prob: float = 0.0         # probability that a return is lost (before the range noise)
 
     def __post_init__(self) -> None:
         if self.channels < 1 or self.horizontal_steps < 1:
@@ -40,6 +50,10 @@ class LidarConfig:
             raise ValueError(f"rate_hz must be > 0, got {self.rate_hz}")
         if self.range_noise_sigma_m < 0 or self.num_threads < 0:
             raise ValueError("range_noise_sigma_m and num_threads must be >= 0")
+        if not -90.0 < self.mount_pitch_deg < 90.0:
+            raise ValueError(f"mount_pitch_deg must be in (-90, 90), got {self.mount_pitch_deg}")
+        if not 0.0 <= self.dropout_prob < 1.0:
+            raise ValueError(f"dropout_prob must be in [0, 1), got {self.dropout_prob}")
 
     @property
     def num_rays(self) -> int:
@@ -48,6 +62,11 @@ class LidarConfig:
     @property
     def period_s(self) -> float:
         return 1.0 / self.rate_hz
+
+    @property
+    def mount_rotation(self) -> np.ndarray:
+        """(3, 3) sensor -> base_link rotation of the mount."""
+        return rpy_to_rotation(0.0, np.radians(self.mount_pitch_deg), 0.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,17 +109,21 @@ class LidarModel:
         ends = starts + (self.directions @ rotation.T) * self._span
         return starts, ends
 
-    def rays_in_parent(self, sensor_offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(from, to), each (N, 3) float64, for a sensor at sensor_offset in a parent frame.
+    def rays_in_parent(self, sensor_offset: np.ndarray,
+                       mount_rotation: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(from, to), each (N, 3) float64, for a sensor at sensor_offset in a parent frame, rotated
+        by mount_rotation (sensor -> parent; None = axes parallel).
 
         Constant per sensor, so cached. rayTestBatch takes the arrays as they are, ~1 ms per scan
         faster than the same rays as Python lists (and converting them to lists costs ~4 ms).
         """
-        key = tuple(np.round(np.asarray(sensor_offset, np.float64), 9))
+        rot = np.eye(3) if mount_rotation is None else np.asarray(mount_rotation, np.float64)
+        key = tuple(np.round(np.concatenate([np.asarray(sensor_offset, np.float64), rot.ravel()]), 9))
         if key not in self._parent_rays:
-            starts = self._start + np.asarray(sensor_offset, np.float64)
+            directions = self.directions @ rot.T
+            starts = self._start @ rot.T + np.asarray(sensor_offset, np.float64)
             self._parent_rays[key] = (np.ascontiguousarray(starts),
-                                      np.ascontiguousarray(starts + self.directions * self._span))
+                                      np.ascontiguousarray(starts + directions * self._span))
         return self._parent_rays[key]
 
     def scan_from_hits(self, hit_body: np.ndarray, hit_fraction: np.ndarray, exclude_bodies: set[int] | tuple,
@@ -109,6 +132,8 @@ class LidarModel:
         keep = hit_body >= 0
         for body in exclude_bodies:
             keep &= hit_body != body
+        if self.cfg.dropout_prob > 0:   # drawn for every ray, so the pattern does not depend on the hits
+            keep &= self._rng.random(keep.shape) >= self.cfg.dropout_prob
         ranges = self.cfg.min_range_m + hit_fraction[keep] * self._span
         if self.cfg.range_noise_sigma_m > 0:
             ranges = ranges + self._rng.normal(0.0, self.cfg.range_noise_sigma_m, ranges.shape)

@@ -7,9 +7,14 @@ are raised obstacle_height_m above the ground, as in the thesis's LIRS-WCT world
 Arrays follow the project grid convention: ``heights[j, i]``, j along y (row 0 is the
 y = 0 edge), i along x, cell (i, j) centred at ((i + 0.5) * res, (j + 0.5) * res).
 
+Other worlds (TerrainConfig.family and obstacle_kinds): smooth hills, ridged relief, terraces or a
+crop of a real elevation model as the ground (terrain_families), walls, crates, rocks and clusters
+as obstacles (obstacles). The default family and kind give the worlds above, unchanged.
+
 Files: a 16-bit grayscale PNG (pixel = height / height_scale_m, LIRS-WCT style) or a
 .npy of float32 heights, each with a JSON sidecar (same stem, .json) carrying the
-resolution and height scale.
+resolution and height scale. read_heights checks what it reads (shape, finite values, units)
+and raises TerrainFileError naming the file and what is wrong.
 """
 from __future__ import annotations
 
@@ -23,6 +28,10 @@ import numpy as np
 
 from ctramp_common.constants import OBSTACLE_MIN_HEIGHT_M
 from ctramp_navigation.traversability import estimate_ground
+from ctramp_sim.fractal import diamond_square, field as _field  # noqa: F401  (diamond_square re-exported)
+from ctramp_sim.terrain_families import generate_world
+from ctramp_sim.terrain_files import TerrainFileError, read_heights  # noqa: F401  (re-exported)
+from ctramp_sim.world_options import OBSTACLE_KINDS, TERRAIN_FAMILIES
 
 PNG_MAX_VALUE = 65535
 METADATA_FORMAT = "ctramp-terrain-v1"
@@ -39,8 +48,23 @@ class TerrainConfig:
     obstacle_feature_m: float = 4.0  # largest feature of the obstacle field (lattice spacing)
     obstacle_density: float = 0.12  # fraction of cells that are obstacles (used when threshold is None)
     obstacle_threshold: float | None = None  # threshold on the normalised (0..1) obstacle field
+    family: str = "diamond_square"  # ground generator (world_options.TERRAIN_FAMILIES)
+    obstacle_kinds: tuple[str, ...] = ("blobs",)  # obstacle shapes (world_options.OBSTACLE_KINDS)
+    obstacle_height_max_m: float | None = None  # tops drawn per obstacle in [obstacle_height_m, this]
+    dem_file: str = ""              # family "dem": the elevation model (.npy/.png + .json) to crop
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "obstacle_kinds", tuple(self.obstacle_kinds))   # a list from JSON
+        if self.family not in TERRAIN_FAMILIES:
+            raise ValueError(f"family must be one of {', '.join(TERRAIN_FAMILIES)}, got {self.family!r}")
+        if self.family == "dem" and not self.dem_file:
+            raise ValueError("family 'dem' needs dem_file (an elevation model to crop)")
+        unknown = [k for k in self.obstacle_kinds if k not in OBSTACLE_KINDS]
+        if unknown or not self.obstacle_kinds:
+            raise ValueError(f"obstacle_kinds must be some of {', '.join(OBSTACLE_KINDS)}, got {self.obstacle_kinds}")
+        if self.obstacle_height_max_m is not None and not self.obstacle_height_max_m >= self.obstacle_height_m:
+            raise ValueError(f"obstacle_height_max_m must be >= obstacle_height_m ({self.obstacle_height_m}), "
+                             f"got {self.obstacle_height_max_m}")
         if not self.size_m > 0:
             raise ValueError(f"size_m must be > 0, got {self.size_m}")
         if self.cells < 2:
@@ -57,6 +81,12 @@ class TerrainConfig:
     @property
     def resolution_m(self) -> float:
         return self.size_m / self.cells
+
+    @property
+    def is_thesis_world(self) -> bool:
+        """diamond-square ground and blobs of one height: generated exactly as before the other kinds."""
+        return (self.family == "diamond_square" and self.obstacle_kinds == ("blobs",)
+                and self.obstacle_height_max_m in (None, self.obstacle_height_m))
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,46 +137,14 @@ class Terrain:
         return cls(h, (h - ground) > OBSTACLE_MIN_HEIGHT_M, ground, float(resolution_m), seed)
 
 
-def diamond_square(levels: int, roughness: float, rng: np.random.Generator,
-                   base_step: int | None = None) -> np.ndarray:
-    """A (2**levels + 1)^2 diamond-square field, normalised to 0..1 (float64).
-
-    base_step (a power of two, default 2**levels) seeds an independent random lattice
-    of that spacing before refining, which removes features larger than the lattice.
-    """
-    n = 2 ** levels + 1
-    step = n - 1 if base_step is None else int(np.clip(base_step, 2, n - 1))
-    a = np.zeros((n, n))
-    a[::step, ::step] = rng.uniform(-1.0, 1.0, a[::step, ::step].shape)
-    scale = 1.0 if base_step is None else roughness
-    while step > 1:
-        half = step // 2
-        # Diamond step: square centres from their four corners.
-        corners = a[:-1:step, :-1:step] + a[:-1:step, step::step] + a[step::step, :-1:step] + a[step::step, step::step]
-        a[half::step, half::step] = corners / 4.0 + rng.uniform(-scale, scale, corners.shape)
-        # Square step: edge midpoints from their (up to four) in-bounds neighbours.
-        padded = np.pad(a, half, constant_values=np.nan)
-        for r0, c0 in ((half, 0), (0, half)):
-            rows = np.arange(r0, n, step)[:, None] + half
-            cols = np.arange(c0, n, step)[None, :] + half
-            neigh = np.stack([padded[rows - half, cols], padded[rows + half, cols],
-                              padded[rows, cols - half], padded[rows, cols + half]])
-            mean = np.nanmean(neigh, axis=0)
-            a[r0::step, c0::step] = mean + rng.uniform(-scale, scale, mean.shape)
-        step, scale = half, scale * roughness
-    a -= a.min()
-    return a / max(float(a.max()), 1e-12)
-
-
-def _field(cells: int, roughness: float, rng: np.random.Generator, feature_cells: float | None) -> np.ndarray:
-    levels = max(1, int(np.ceil(np.log2(cells - 1))))
-    base = None if feature_cells is None else 2 ** max(1, int(np.floor(np.log2(max(feature_cells, 2.0)))))
-    return diamond_square(levels, roughness, rng, base)[:cells, :cells]
-
-
 def generate_terrain(cfg: TerrainConfig = TerrainConfig(), seed: int = 0) -> Terrain:
-    """Deterministic per (cfg, seed)."""
+    """Deterministic per (cfg, seed). Other families and obstacle kinds than the thesis's are made
+    by terrain_families.generate_world from the same two random streams."""
     ground_rng, obstacle_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
+    if not cfg.is_thesis_world:
+        ground, raise_m = generate_world(cfg, ground_rng, obstacle_rng)
+        heights = (ground + raise_m).astype(np.float32)
+        return Terrain(heights, raise_m > OBSTACLE_MIN_HEIGHT_M, ground, cfg.resolution_m, seed, cfg)
     ground_field = _field(cfg.cells, cfg.roughness, ground_rng, None)
     ground_field = (ground_field - ground_field.min()) / max(float(np.ptp(ground_field)), 1e-12)
     ground = (cfg.terrain_max_m * ground_field).astype(np.float32)
@@ -210,29 +208,13 @@ def load_terrain(path: str | Path, resolution_m: float | None = None,
     """Loads a .png or .npy written by save_png/save_npy (or any 16-bit PNG / 2-D .npy).
 
     Without a JSON sidecar, resolution_m (and for PNGs height_scale_m) must be given.
-    Raises OSError / ValueError on unreadable or malformed files.
+    Raises OSError / TerrainFileError (a ValueError) naming the file on unreadable or malformed files.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise OSError(f"{path}: no such file")
-    meta_path = path.with_suffix(".json")
-    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
-    res = float(meta.get("resolution_m", resolution_m or 0.0))
-    if res <= 0:
-        raise ValueError(f"{path}: resolution unknown (no {meta_path.name}; pass resolution_m)")
-    if path.suffix.lower() == ".npy":
-        heights = np.load(path, allow_pickle=False).astype(np.float32)
-    else:
-        pixels = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if pixels is None:
-            raise OSError(f"could not read image {path}")
-        if pixels.ndim == 3:
-            pixels = pixels[..., 0]
-        scale = float(meta.get("height_scale_m", height_scale_m or 0.0))
-        if scale <= 0:
-            raise ValueError(f"{path}: height scale unknown (no {meta_path.name}; pass height_scale_m)")
-        heights = (pixels[::-1].astype(np.float32) * scale + float(meta.get("height_offset_m", 0.0)))
+    heights, res, meta = read_heights(path, resolution_m, height_scale_m)
     seed = meta.get("seed")
     terrain = Terrain.from_heights(heights, res, seed)
     cfg = meta.get("config")
-    return dataclasses.replace(terrain, config=TerrainConfig(**cfg)) if cfg else terrain
+    try:
+        return dataclasses.replace(terrain, config=TerrainConfig(**cfg)) if cfg else terrain
+    except (TypeError, ValueError) as exc:
+        raise TerrainFileError(Path(path).with_suffix(".json"), f"bad 'config' ({exc})") from None

@@ -14,6 +14,7 @@ Usable as a plain Python object, without ROS (datagen runs it in-process at full
     world.robot_twist(k) -> Twist3D       # base_link velocities in the base_link frame
     world.odometry(k) -> OdomSample       # stamp_s + pose + twist (ground truth)
     world.sensor_pose(k) -> (position (3,), rotation (3, 3))   # lidar_link in map
+    world.lidar_extrinsic -> RigidTransform   # lidar_link in base_link: offset + mount pitch (/tf_static)
     world.scan(k) -> LidarScan            # points_sensor (N, 3) float32, sensor_position, sensor_rotation, stamp_s
     world.scan_all() -> list[LidarScan]   # all robots at the current sim time
     world.add_box(center_xyz, half_extents_xyz, yaw_rad=0.0) -> int   # static obstacle (tests)
@@ -38,13 +39,14 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-import pybullet as pb
 
+from ctramp_common.frames import RigidTransform
 from ctramp_sim.heightfield_raycast import HeightfieldRayCaster
-from ctramp_sim.horizon_raycast import HorizonRayCaster
+from ctramp_sim.horizon_raycast import MAX_MOUNT_PITCH_DEG, HorizonRayCaster
 from ctramp_sim.jackal import WHEEL_JOINTS, JackalSpec, chassis_box, clamp_cmd, skid_steer_wheel_speeds, urdf_path
 from ctramp_sim.lidar import MAX_RAYS_PER_BATCH, LidarConfig, LidarModel, LidarScan
 from ctramp_sim.odometry import OdomSample, Pose3D, Twist3D
+from ctramp_sim.pybullet_loader import pb   # pybullet loads with the first world; its banner goes to the log
 from ctramp_sim.terrain import Terrain
 
 MAX_ROBOTS = 6
@@ -89,6 +91,9 @@ class SimWorld:
                  ray_caster: str = "pybullet") -> None:
         if ray_caster not in RAY_CASTERS:
             raise ValueError(f"ray_caster must be one of {', '.join(RAY_CASTERS)}, got {ray_caster!r}")
+        if ray_caster == "horizon" and abs(lidar_cfg.mount_pitch_deg) > MAX_MOUNT_PITCH_DEG:
+            raise ValueError(f"the horizon ray caster takes LiDAR mounts pitched at most {MAX_MOUNT_PITCH_DEG:g} deg, "
+                             f"got {lidar_cfg.mount_pitch_deg:g}; use ray_caster 'heightfield' or 'pybullet'")
         starts = np.asarray(starts_xy_yaw, np.float64).reshape(-1, 3)
         if not 1 <= len(starts) <= MAX_ROBOTS:
             raise ValueError(f"need 1..{MAX_ROBOTS} start poses, got {len(starts)}")
@@ -112,6 +117,7 @@ class SimWorld:
         self._wheel_joints: list[int] = []
         self._com_offset = np.zeros(3)
         self._lidar_offset = np.asarray(spec.lidar_offset_m)
+        self._lidar_rotation = lidar_cfg.mount_rotation    # sensor -> base_link
         for x, y, yaw in starts:
             self._robots.append(self._add_robot(float(x), float(y), float(yaw)))
         self._cmd = np.zeros((len(self._robots), 2))         # (v, w) commanded
@@ -268,7 +274,12 @@ class SimWorld:
 
     def sensor_pose(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         position, _, rot = self._base_state(k)
-        return position + rot @ self._lidar_offset, rot
+        return position + rot @ self._lidar_offset, rot @ self._lidar_rotation
+
+    @property
+    def lidar_extrinsic(self) -> RigidTransform:
+        """The LiDAR mount every scan uses: lidar_link in base_link."""
+        return RigidTransform(self._lidar_rotation.copy(), self._lidar_offset.astype(np.float64))
 
     # ----------------------------------------------------------------- sensing
     def _sync_proxies(self) -> None:
@@ -305,7 +316,8 @@ class SimWorld:
         if self._heightfield is not None:
             return self._scan_heightfield(k, position, rot)
         self._sync_proxies()
-        starts, ends = lidar.rays_in_parent(self._lidar_offset - self._com_offset)  # proxy base = COM frame
+        starts, ends = lidar.rays_in_parent(self._lidar_offset - self._com_offset,  # proxy base = COM frame
+                                            self._lidar_rotation)
         bodies, fractions = self._cast(starts, ends, self._proxies[k])
         return lidar.scan_from_hits(bodies, fractions, (self._proxies[k],), position, rot, self.sim_time_s)
 

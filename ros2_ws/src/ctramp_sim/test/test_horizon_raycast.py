@@ -142,3 +142,35 @@ def test_sensor_off_the_grid_and_bad_arguments() -> None:
         caster.cast_terrain(np.array([2.0, 2.0, 0.5]), d[:1], 0.1, 12.0)
     with pytest.raises(ValueError, match="channels"):
         HorizonRayCaster(heights, 0.125, 0)
+
+
+@pytest.mark.parametrize("channels, fov_deg, pitch_deg, min_agree", [(32, 40.0, 0.0, 0.99), (64, 45.0, 10.0, 0.975),
+                                                                      (32, 40.0, 20.0, 0.965)])
+def test_denser_and_pitched_sensors_match_pybullet(rough, channels: int, fov_deg: float, pitch_deg: float,
+                                                   min_agree: float) -> None:
+    """32 and 64 rings, mounted level or pitched front down (LidarConfig.mount_pitch_deg, up to the
+    horizon caster's MAX_MOUNT_PITCH_DEG) 0.6 m above the ground, on a robot tilted 3 deg by the terrain;
+    the bounds are the measured agreement with a margin, as for the tilted sensors above."""
+    terrain, world, _, xy = rough
+    cfg = LidarConfig(range_noise_sigma_m=0.0, channels=channels, vertical_fov_deg=fov_deg, mount_pitch_deg=pitch_deg)
+    caster = HorizonRayCaster(terrain.heights, terrain.resolution_m, channels)
+    rng = np.random.default_rng(channels)
+    for x, y in xy[:3]:
+        yaw = rng.uniform(0, 2 * np.pi)
+        base = rotation(yaw, np.radians(3.0), rng.uniform(0, 2 * np.pi))
+        agree, compared, diff = compare(world, caster, sensor_at(terrain, x, y, 0.6), base @ cfg.mount_rotation,
+                                        cfg=cfg)
+        print(f"{channels} rings, pitch {pitch_deg:g} deg: {agree[compared].mean():.4f} of rays agree")
+        assert len(agree) == channels * cfg.horizontal_steps
+        assert agree[compared].mean() >= min_agree, (x, y, agree[compared].mean())
+        assert np.median(diff) < 2e-3
+
+
+def test_horizon_caster_refuses_steeper_mounts() -> None:
+    from ctramp_sim.horizon_raycast import MAX_MOUNT_PITCH_DEG
+
+    steep = LidarConfig(mount_pitch_deg=MAX_MOUNT_PITCH_DEG + 5.0)
+    with pytest.raises(ValueError, match="horizon ray caster takes LiDAR mounts pitched at most 20 deg"):
+        SimWorld(Terrain.flat(cells=64, size_m=8.0), [(4.0, 4.0, 0.0)], steep, ray_caster="horizon")
+    with SimWorld(Terrain.flat(cells=64, size_m=8.0), [(4.0, 4.0, 0.0)], steep, ray_caster="heightfield") as world:
+        assert len(world.scan(0).points_sensor) > 0          # the exact per-ray caster takes it

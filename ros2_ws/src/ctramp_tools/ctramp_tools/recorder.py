@@ -41,8 +41,8 @@ class BagRecorder(Node):
 
     def __init__(self, bags: BagSequence, topics: list[str], record_all: bool,
                  regex: str | None, exclude: str | None, discovery_period_s: float,
-                 status_period_s: float) -> None:
-        super().__init__("ctramp_recorder")
+                 status_period_s: float, **kwargs) -> None:
+        super().__init__("ctramp_recorder", **kwargs)
         self.bags = bags
         self.explicit = set(topics)
         self.record_all = record_all

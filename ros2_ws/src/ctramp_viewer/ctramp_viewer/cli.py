@@ -18,12 +18,16 @@ import sys
 import threading
 from pathlib import Path
 
+from ctramp_common.node_help import interface_text
+
 CONFIG_ERROR_EXIT = 2
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
+    node = interface_text("ctramp_viewer.viewer_node")   # generated with docs/interfaces.md
+    epilog = __doc__ + (f"\nThe live mode's node (set its parameters after --ros-args):\n\n{node}" if node else "")
     ap = argparse.ArgumentParser(prog="ctramp-viewer", description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=epilog)
     ap.add_argument("--port", type=int, default=8080, help="TCP port (default 8080; 0 = any free port)")
     ap.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, this machine only)")
     ap.add_argument("--robots", type=int, default=0,

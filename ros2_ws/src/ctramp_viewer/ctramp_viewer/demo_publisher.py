@@ -5,8 +5,9 @@
 Publishes, on the stack's topics and QoS, what the page shows: per robot a growing
 elevation_map (every map stamped with the wall clock at publication, so a page can measure
 its latency), a predicted_heightmap with confidence, obstacles, trajectory, plan and
-goal_status; globally /clock (sim time = wall time since start) and /relay/diagnostics.
-``--no-map-for robot2`` leaves one robot without any map (the "no map yet" case).
+goal_status; globally /clock (sim time = wall time since start), /relay/diagnostics and, on
+/diagnostics, a mapping node's status per robot (OK; WARN "waiting for points" for a robot
+without maps). ``--no-map-for robot2`` leaves one robot without any map (the "no map yet" case).
 """
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ from std_msgs.msg import String
 from ctramp_common.conversions import (heightmap_to_msg, occupancy_grid_msg, path_msg, s_to_stamp,
                                        trajectory_msg)
 from ctramp_common.node_runtime import run_node
-from ctramp_common.qos import CLOCK_QOS, MAP_QOS, STATUS_QOS, TRAJECTORY_QOS
+from ctramp_common.qos import CLOCK_QOS, DIAGNOSTICS_QOS, MAP_QOS, STATUS_QOS, TRAJECTORY_QOS
 from ctramp_msgs.msg import HeightMap, Trajectory
 
 SIZE_M = 30.0
@@ -66,6 +67,7 @@ class DemoPublisher(Node):
             ("plan", Path, MAP_QOS), ("goal_status", String, STATUS_QOS))} for r in self.robots}
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/relay/diagnostics", 10)
+        self.health_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self.published = 0
         self.create_timer(1.0 / rate_hz, self.tick)
         self.create_timer(1.0 / clock_hz, lambda: self.clock_pub.publish(ClockMsg(clock=s_to_stamp(self.sim_s()))))
@@ -106,6 +108,10 @@ class DemoPublisher(Node):
             pubs["obstacles"].publish(occupancy_grid_msg(obstacles, res, stamp))
         self.published += 1
         self.diag_pub.publish(self._diagnostics(poses))
+        self.health_pub.publish(DiagnosticArray(status=[DiagnosticStatus(
+            level=DiagnosticStatus.WARN if r in self.no_map_for else DiagnosticStatus.OK,
+            name=f"/{r}/elevation_mapping: mapping", hardware_id=r,
+            message="waiting for points" if r in self.no_map_for else "OK") for r in self.robots]))
 
     def _diagnostics(self, poses: dict[str, np.ndarray]) -> DiagnosticArray:
         out = DiagnosticArray()

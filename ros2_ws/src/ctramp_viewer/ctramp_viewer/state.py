@@ -5,6 +5,10 @@ The ROS node calls the ``set_*`` methods from its executor thread; the web serve
 so a reader holding a reference is safe outside the lock. Every change bumps the version of
 the layers it affects and calls ``on_change`` (set by the server) with the robot id.
 
+Every layer is drawn on the grid of the robot's elevation map (the page places the map and the
+paths by it): a prediction or obstacle layer made when a rolling map stood elsewhere is moved
+onto it by whole cells (ctramp_common.grid_shift), so it shows at its place in the map frame.
+
 Figures (as ctramp_stack.status): coverage = known cells / all cells of the robot's own map;
 information gain I = (cells known to the prediction - cells observed) / all cells (thesis
 eq. 3.2), at the prediction's stamp.
@@ -19,7 +23,9 @@ from typing import Callable
 
 import numpy as np
 
+from ctramp_common.grid_shift import cell_offset, shifted
 from ctramp_viewer import render
+from ctramp_viewer.node_health import NodeLevels
 from ctramp_viewer.relay_links import LinkInfo
 
 LAYERS = ("working", "observed", "predicted", "obstacles")
@@ -59,6 +65,25 @@ class Grid:
         return {"resolution_m": self.resolution_m, "origin": list(self.origin_xy_m),
                 "width": self.width, "height": self.height}
 
+    @classmethod
+    def of(cls, layer: np.ndarray, resolution_m: float | None, origin_xy_m: tuple[float, float] | None
+           ) -> "Grid | None":
+        if resolution_m is None or origin_xy_m is None:
+            return None
+        return cls(float(resolution_m), (float(origin_xy_m[0]), float(origin_xy_m[1])),
+                   int(layer.shape[1]), int(layer.shape[0]))
+
+
+def on_grid(layer: np.ndarray | None, layer_grid: Grid | None, grid: Grid | None, fill: float) -> np.ndarray | None:
+    """A layer as drawn on the robot's map grid: moved by whole cells when the two grids differ
+    only by a rolling map's move; otherwise (unknown or other grids) as it is."""
+    if layer is None or layer_grid is None or grid is None or layer_grid == grid:
+        return layer
+    if (layer_grid.resolution_m, layer_grid.width, layer_grid.height) != (grid.resolution_m, grid.width, grid.height):
+        return layer
+    d = cell_offset(layer_grid.origin_xy_m, grid.origin_xy_m, grid.resolution_m)
+    return layer if d is None else shifted(layer, d[0], d[1], fill)
+
 
 @dataclass
 class RobotState:
@@ -68,7 +93,9 @@ class RobotState:
     prediction_stamp_s: float | None = None
     obstacles: np.ndarray | None = None
     obstacles_source: str = ""
-    grid: Grid | None = None
+    grid: Grid | None = None               # the elevation map's: every layer is drawn on it
+    prediction_grid: Grid | None = None
+    obstacles_grid: Grid | None = None
     map_stamp_s: float | None = None
     known_cells: int = 0
     coverage: float | None = None
@@ -96,6 +123,7 @@ class ViewerState:
         self.lock = threading.Lock()
         self.robots: dict[str, RobotState] = {}
         self.links: list[LinkInfo] = []
+        self.health = NodeLevels()   # each node's /diagnostics level (its own lock)
         self.sim_time_s: float | None = None
         self.clock_samples: list[tuple[float, float]] = []  # (wall monotonic, sim)
         self.rtf_series = Series()
@@ -135,29 +163,36 @@ class ViewerState:
         with self.lock:
             r = self._robot(robot)
             r.elevation, r.map_stamp_s, r.known_cells = elevation, stamp_s, known
-            r.grid = Grid(float(resolution_m), (float(origin_xy_m[0]), float(origin_xy_m[1])),
-                          int(elevation.shape[1]), int(elevation.shape[0]))
+            grid = Grid.of(elevation, resolution_m, origin_xy_m)
+            if r.grid is not None and grid != r.grid:   # a rolling map moved: redraw the others on it
+                self._bump(r, "prediction")
+                self._bump(r, "obstacles")
+            r.grid = grid
             r.coverage = known / max(elevation.size, 1)
             r.coverage_series.append(stamp_s, r.coverage)
             self._bump(r, "elevation")
         self._changed(robot)
 
     def set_prediction(self, robot: str, height: np.ndarray, confidence: np.ndarray | None,
-                       stamp_s: float) -> None:
+                       stamp_s: float, resolution_m: float | None = None,
+                       origin_xy_m: tuple[float, float] | None = None) -> None:
         n_pred = int(np.count_nonzero(np.isfinite(height)))
         with self.lock:
             r = self._robot(robot)
             r.prediction, r.prediction_confidence, r.prediction_stamp_s = height, confidence, stamp_s
+            r.prediction_grid = Grid.of(height, resolution_m, origin_xy_m)
             r.predictions += 1
             r.info_gain = (n_pred - r.known_cells) / max(height.size, 1)
             r.info_gain_series.append(stamp_s, r.info_gain)
             self._bump(r, "prediction")
         self._changed(robot)
 
-    def set_obstacles(self, robot: str, grid: np.ndarray, source: str) -> None:
+    def set_obstacles(self, robot: str, grid: np.ndarray, source: str, resolution_m: float | None = None,
+                      origin_xy_m: tuple[float, float] | None = None) -> None:
         with self.lock:
             r = self._robot(robot)
             r.obstacles, r.obstacles_source = grid, source
+            r.obstacles_grid = Grid.of(grid, resolution_m, origin_xy_m)
             self._bump(r, "obstacles")
         self._changed(robot)
 
@@ -203,6 +238,11 @@ class ViewerState:
                     self.rtf_series.append(sim_s, rtf)
         # no on_change: the clock alone does not warrant a page update
 
+    def set_health(self, name: str, hardware_id: str, level: int, message: str) -> None:
+        """One /diagnostics status; the page is told only when a node appears or its level changes."""
+        if self.health.update(name, hardware_id, level, message):
+            self._changed(None)
+
     def set_links(self, links: list[LinkInfo]) -> None:
         with self.lock:
             self.links = list(links)
@@ -234,7 +274,10 @@ class ViewerState:
             cached = self._image_cache.get((robot, layer))
             if cached is not None and cached[0] == version:
                 return cached[0], cached[1], stamp
-            elevation, pred, conf, obstacles = r.elevation, r.prediction, r.prediction_confidence, r.obstacles
+            elevation, grid = r.elevation, r.grid
+            pred = on_grid(r.prediction, r.prediction_grid, grid, np.nan)
+            conf = on_grid(r.prediction_confidence, r.prediction_grid, grid, 0.0)
+            obstacles = on_grid(r.obstacles, r.obstacles_grid, grid, -1)
         png = None
         if layer == "obstacles":
             png = render.encode_png(render.obstacle_rgba(obstacles)) if obstacles is not None else None
@@ -266,7 +309,7 @@ class ViewerState:
                 }
             return {
                 "type": "state", "sim_time_s": self.sim_time_s, "rtf": self._rtf(), "robots": robots,
-                "links": [l.to_json() for l in self.links],
+                "links": [l.to_json() for l in self.links], "health": self.health.to_json(),
                 "series": {"coverage": {rid: list(r.coverage_series.points) for rid, r in self.robots.items()},
                            "info_gain": {rid: list(r.info_gain_series.points) for rid, r in self.robots.items()},
                            "rtf": list(self.rtf_series.points)},

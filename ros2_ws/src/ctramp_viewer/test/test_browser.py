@@ -2,8 +2,9 @@
 
 - Live: a synthetic stack (ctramp_viewer.demo_publisher: robot1 publishes maps, robot2 none)
   and ctramp-viewer as separate processes; the page loads, robot1's map image appears and
-  changes, robot2's panel says it has no map, malformed websocket messages are dropped while
-  the page keeps updating, and the viewer stops cleanly on SIGINT.
+  changes, robot2's panel says it has no map, each node's /diagnostics level shows as a badge,
+  malformed websocket messages are dropped while the page keeps updating, and the viewer stops
+  cleanly on SIGINT.
 - Retrieval: a stroke drawn with synthetic mouse events gives k results and the what-if panels;
   a click (one point) and a stroke leaving the canvas give clear messages.
 Screenshots: live.png, retrieval.png under the test's tmp dir (CTRAMP_VIEWER_SCREENSHOTS=docs/img
@@ -40,6 +41,10 @@ def test_live_page_shows_maps_that_change(spawn, browser_context, save_shot, vie
     empty = page.locator("#empty-robot2")
     assert empty.is_visible() and "no" in empty.inner_text() and "yet" in empty.inner_text()
     page.wait_for_function("document.querySelectorAll('#links tbody tr').length === 2", timeout=10_000)
+    # each node's /diagnostics level as a badge: the demo's mapping statuses and the viewer's own
+    page.wait_for_function("document.querySelector('#health .badge[data-node=\"/viewer: viewer\"]')", timeout=10_000)
+    level = "document.querySelector('#health .badge[data-node=\"/{}/elevation_mapping: mapping\"]').dataset.level"
+    assert page.evaluate(level.format("robot1")) == "OK" and page.evaluate(level.format("robot2")) == "WARN"
     page.wait_for_timeout(600)                            # let the overlay and plots draw once more
     save_shot(page, "live.png")
 

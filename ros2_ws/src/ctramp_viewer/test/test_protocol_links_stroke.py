@@ -1,4 +1,4 @@
-"""Client messages, the rate-limited log, relay link statuses and stroke checks."""
+"""Client messages, the rate-limited log, relay link statuses, node levels and stroke checks."""
 from __future__ import annotations
 
 import json
@@ -8,6 +8,7 @@ import pytest
 
 from ctramp_viewer.protocol import (MAX_CLIENT_MESSAGE_BYTES, Ping, ProtocolError, RateLimitedLog, Select,
                                     parse_client_message)
+from ctramp_viewer.node_health import MAX_ENTRIES, STALE_AFTER_S, NodeLevels, level_of
 from ctramp_viewer.relay_links import link_from_status, links_from_statuses
 from ctramp_viewer.stroke import StrokeError, validate_stroke
 
@@ -51,6 +52,22 @@ def test_link_statuses() -> None:
     assert link_from_status("sim", {}) is None
     assert [(l.src, l.dst) for l in links_from_statuses([("b->a", {}), ("x", {}), ("a->b", {})])] == [
         ("a", "b"), ("b", "a")]
+
+
+def test_node_levels_change_go_stale_and_stay_bounded() -> None:
+    levels = NodeLevels()
+    assert levels.update("/robot1/elevation_mapping: mapping", "robot1", 0, "OK", wall_s=10.0)   # new node
+    assert not levels.update("/robot1/elevation_mapping: mapping", "robot1", 0, "OK", wall_s=11.0)
+    assert levels.update("/robot1/elevation_mapping: mapping", "robot1", 1, "points late", wall_s=12.0)
+    levels.update("/relay: relay", "relay", 0, "OK", wall_s=12.0)
+    shown = levels.to_json(wall_s=13.0)
+    assert [(n["hardware_id"], n["level"], n["message"]) for n in shown] == [("relay", "OK", "OK"),
+                                                                              ("robot1", "WARN", "points late")]
+    assert {n["level"] for n in levels.to_json(wall_s=12.0 + STALE_AFTER_S + 0.1)} == {"STALE"}
+    assert level_of(b"\x02") == 2 and level_of(b"\x07") == 2 and level_of(1) == 1   # unknown: ERROR
+    for k in range(MAX_ENTRIES + 10):
+        levels.update(f"/n{k}: x", "flood", 0, "OK", wall_s=20.0)
+    assert len(levels.to_json(wall_s=20.0)) == MAX_ENTRIES
 
 
 def test_stroke_checks_have_clear_messages() -> None:

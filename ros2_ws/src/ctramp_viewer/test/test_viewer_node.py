@@ -85,3 +85,29 @@ def test_given_robot_ids_and_bad_parameters(ros_node) -> None:
     with pytest.raises(ValueError, match="discovery_period_s"):
         ViewerNode(ViewerState(), context=ros_node.context,
                    parameter_overrides=[Parameter("discovery_period_s", Parameter.Type.DOUBLE, 0.0)])
+
+
+def test_node_levels_from_diagnostics_and_the_viewers_own(ros_node) -> None:
+    from rclpy.parameter import Parameter
+
+    from ctramp_common.qos import DIAGNOSTICS_QOS
+
+    state = ViewerState()
+    viewer = ViewerNode(state, context=ros_node.context,
+                        parameter_overrides=[Parameter("robot_ids", Parameter.Type.STRING_ARRAY, ["robot7"])])
+    ros_node.executor.add_node(viewer)
+    try:
+        pub = ros_node.node.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        status = DiagnosticStatus(level=DiagnosticStatus.WARN, name="/robot7/elevation_mapping: mapping",
+                                  hardware_id="robot7", message="waiting for points")
+
+        def shown() -> dict[str, tuple[str, str]]:
+            return {n["name"]: (n["hardware_id"], n["level"]) for n in state.snapshot()["health"]}
+
+        assert ros_node.spin_until(lambda: pub.publish(DiagnosticArray(status=[status])) or
+                                   shown().get(status.name) == ("robot7", "WARN"), 10.0), shown()
+        # the viewer publishes its own health at 1 Hz and hears it like any other node's
+        assert ros_node.spin_until(lambda: shown().get("/viewer: viewer") == ("viewer", "OK"), 10.0), shown()
+    finally:
+        ros_node.executor.remove_node(viewer)
+        viewer.destroy_node()

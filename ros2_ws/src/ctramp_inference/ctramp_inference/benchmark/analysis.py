@@ -14,7 +14,8 @@ from ctramp_inference import metrics as M
 
 NON_LEARNED_REFERENCES = ("corridor", "nearest", "telea")   # oracle is an upper bound, not a rival
 SAME_CELLS = "nearest_same_cells"
-SAME_CELLS_METRICS = ("terrain_mae_m", "obstacle_iou", "accuracy_predicted")
+SAME_CELLS_METRICS = ("terrain_mae_both_ground_m", "terrain_mae_m", "height_mae_m", "obstacle_bleed",
+                      "obstacle_iou", "accuracy_predicted")
 DEFAULT_PREFERENCE = ("fill_residual", "vae_cl")   # --default-method when not given
 TARGETS = {   # the acceptance targets, docs/targets.md
     "obstacle_iou_margin": 0.10,          # default's obstacle IoU >= its nearest_same_cells' + this

@@ -17,7 +17,8 @@ methods as "missing" rows instead.
 
 Every learned method M also gets a ``nearest_same_cells[M]`` row: the nearest-known-height fill
 kept only on the cells M predicted for the same sample (no extra network call), so M's heights,
-obstacles and accuracy are compared with a plain fill of exactly those cells. The report checks
+obstacles and accuracy are compared with a plain fill of exactly those cells; the pair's terrain MAE
+on the cells both call ground (terrain_mae_both_ground_m) is over one set of cells for both rows. The report checks
 the acceptance targets (docs/targets.md) for ``--default-method`` (fill_residual when it ran, else
 vae_cl).
 
@@ -220,9 +221,12 @@ def build_methods(names: Sequence[str], model_dir: Optional[Path],
 
 
 def _record(result: BenchmarkResult, name: str, k: int, s: Sample, pred: Any, ms: float,
-            size_m: float, thresholds: np.ndarray) -> None:
-    m = M.compute_metrics(s.input_height, pred, s.gt_height, s.target_height,
-                          s.gt_obstacle, resolution_m=size_m / s.input_height.shape[1])
+            size_m: float, thresholds: np.ndarray, other: Any = None) -> None:
+    """One row; ``other`` is the prediction paired with ``pred`` (a method and its nearest_same_cells),
+    whose obstacle calls the both-ground terrain MAE needs."""
+    res = size_m / s.input_height.shape[1]
+    m = M.compute_metrics(s.input_height, pred, s.gt_height, s.target_height, s.gt_obstacle, resolution_m=res,
+                          reference_obstacle=None if other is None else M.predicted_obstacles(other, res))
     result.rows.append({"method": name, "env_seed": s.env_seed, "sample": k, "rotation": s.rotation,
                         "t_s": s.t_s, **m.as_dict(), "predict_ms": ms})
     result.curves[name].append(M.accuracy_information_gain_curve(s.input_height, pred, s.gt_height, thresholds))
@@ -248,13 +252,17 @@ def run(samples: Sequence[Sample], methods: dict[str, Method], size_m: float,
                                                 gt_height=s.gt_height, gt_obstacle=s.gt_obstacle)
             else:
                 pred = method.predictor.predict(s.input_height, s.peer_traj)
-            _record(result, name, k, s, pred, (time.perf_counter() - t0) * 1e3, size_m, thresholds)
-            if k < n_panels:
-                result.predictions[name].append(pred)
+            ms = (time.perf_counter() - t0) * 1e3
+            same = None
             if ref:
                 t0 = time.perf_counter()
                 same = nearest_on_cells(s.input_height, pred.predicted_mask, size_m, pred.confidence)
-                _record(result, ref, k, s, same, (time.perf_counter() - t0) * 1e3, size_m, thresholds)
+                same_ms = (time.perf_counter() - t0) * 1e3
+            _record(result, name, k, s, pred, ms, size_m, thresholds, other=same)
+            if k < n_panels:
+                result.predictions[name].append(pred)
+            if ref:
+                _record(result, ref, k, s, same, same_ms, size_m, thresholds, other=pred)
     return result
 
 

@@ -21,11 +21,13 @@ LIVE_BEGIN, LIVE_END = "<!-- live:begin -->", "<!-- live:end -->"
 METRIC_LABELS = {
     "information_gain": "info gain I", "accuracy": "accuracy A", "accuracy_predicted": "A (pred. cells)",
     "obstacle_iou": "obst. IoU", "obstacle_precision": "obst. prec.", "obstacle_recall": "obst. rec.",
-    "terrain_mae_m": "terrain MAE [m]", "region_precision": "region prec.",
+    "terrain_mae_m": "terrain MAE, truly-ground pred. cells [m]", "region_precision": "region prec.",
+    "terrain_mae_both_ground_m": "terrain MAE, cells both call ground [m]",
+    "obstacle_bleed": "obst. bleed (ground called obst. / pred.)", "height_mae_m": "height MAE, all pred. cells [m]",
     "region_recall": "region rec.", "obstacle_iou_region": "obst. IoU (peer region)",
     "predict_ms": "predict [ms] (median)",
 }
-LOWER_IS_BETTER = ("terrain_mae_m", "predict_ms")
+LOWER_IS_BETTER = ("terrain_mae_m", "terrain_mae_both_ground_m", "obstacle_bleed", "height_mae_m", "predict_ms")
 UPPER_BOUNDS = ("oracle",)   # not ranked: it is handed the ground truth
 # a nearest_same_cells row fills its method's cells, so these columns only repeat the method's
 # (predict_ms leaves out the network call that chose the cells): it is ranked on the others
@@ -38,7 +40,14 @@ clip(|P_i - E_i| / R, 0, 1) / P_N, R = the ground truth's height range (max - mi
 [0, 1]; "A (pred. cells)" is the same over predicted cells only. Obstacles: obstacle_prob >= 0.5
 (or > 0.6 m above the local ground for methods without one) vs the dataset's gt_obstacle, over
 predicted cells; "obst. IoU (peer region)" is the same over the whole peer-observed region, where a
-cell the method did not fill counts as no obstacle (a denominator no fill rule can shrink). Terrain MAE over predicted cells that are not GT obstacles. Region precision =
+cell the method did not fill counts as no obstacle (a denominator no fill rule can shrink). "terrain MAE,
+truly-ground pred. cells" is over predicted cells that are not GT obstacles, including cells the method
+calls obstacle (a plain fill pays there for copying obstacle tops onto the ground beside them, a method
+never pays for its own obstacle calls); "terrain MAE, cells both call ground" is over the predicted
+cells that a learned method M and nearest_same_cells[M] both call ground, the same cells for both rows
+(n/a for the other rows); "obst. bleed" = truly-ground predicted cells called obstacle / predicted
+cells; "height MAE, all pred. cells" = mean |P_i - E_i| over every predicted cell, obstacles included.
+Region precision =
 share of predicted cells inside what the peer observed (target known & input unknown); region
 recall = share of that region predicted. The thesis's I and A reward filling everything: a nearest
 fill of every unknown cell gains more information than the oracle (peer-observed cells filled with

@@ -14,6 +14,9 @@ rest. The rule used is in manifest.json ("split_rule").
 Unreadable bags (truncated, corrupt, no DONE) are reported by name and skipped. A full disk
 stops the build with a clear message and leaves the finished shards intact; rerunning the same
 command resumes an interrupted build (progress.json).
+Bags of different generator versions (their DONE files) are refused, naming the versions and bags,
+unless --allow-mixed-versions. The world and sensor each randomised environment was drawn with
+(ctramp-generate-dataset --randomize) is copied into manifest.json ("world_draws", by seed).
 """
 from __future__ import annotations
 
@@ -131,6 +134,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--subtrajectories", type=int, default=2, help="sub-trajectory pairs per pair (0 = off)")
     p.add_argument("--max-shard-mb", type=float, default=200.0, help="shard size bound [MB]")
     p.add_argument("--overwrite", action="store_true", help="delete an existing dataset in --out first")
+    p.add_argument("--allow-mixed-versions", action="store_true",
+                   help="build from bags of several generator versions (default: refused, naming them)")
     p.add_argument("--no-progress", action="store_true")
     return p
 
@@ -150,9 +155,33 @@ def _clear_dataset(out: Path) -> None:
         (out / name).unlink(missing_ok=True)
 
 
+def read_done_files(bags: list[Path]) -> dict[str, dict]:
+    """bag name -> its DONE file's fields, for the bags that have a readable one."""
+    out = {}
+    for bag in bags:
+        try:
+            out[bag.name] = json.loads((bag / "DONE").read_text())
+        except (OSError, ValueError):
+            continue
+    return out
+
+
+def mixed_versions(done: dict[str, dict]) -> str:
+    """'' when the bags share one generator version, else a sentence naming each version's bags."""
+    by_version: dict[str, list[str]] = {}
+    for name, fields in sorted(done.items()):
+        by_version.setdefault(str(fields.get("generator_version") or "unknown"), []).append(name)
+    if len(by_version) <= 1:
+        return ""
+    parts = [f"{v}: {len(names)} bags ({', '.join(names[:3])}{', ...' if len(names) > 3 else ''})"
+             for v, names in sorted(by_version.items())]
+    return ("the bags mix generator versions - " + "; ".join(parts)
+            + ". Build one dataset per version, or pass --allow-mixed-versions")
+
+
 def write_manifest(out: Path, journal: Journal, cfg: SampleConfig, size_m: float | None,
                    split_of: dict[int, str], versions: set[str], wall_s: float,
-                   rule: dict[str, str] | None = None) -> dict:
+                   rule: dict[str, str] | None = None, world_draws: dict[str, dict] | None = None) -> dict:
     splits = {s: dict(seeds=[], triplet_shards=[], pair_shards=[], n_triplets=0, n_pairs=0) for s in SPLITS}
     for seed_str, split in sorted(split_of.items()):
         if journal.is_complete(int(seed_str), KINDS):
@@ -173,6 +202,8 @@ def write_manifest(out: Path, journal: Journal, cfg: SampleConfig, size_m: float
         traj_points=cfg.traj_points,
         sample_config=asdict(cfg), skipped=[dict(bag=k, reason=v) for k, v in sorted(journal.skipped.items())],
         build_wall_s=round(wall_s, 2))
+    if world_draws:   # randomised environments: seed -> the world and sensor drawn (ctramp_sim.world_draw)
+        manifest["world_draws"] = {s: world_draws[s] for s in sorted(world_draws, key=int) if s in split_of}
     tmp = out / "manifest.json.tmp"
     tmp.write_text(json.dumps(manifest, indent=1))
     tmp.replace(out / "manifest.json")
@@ -199,6 +230,11 @@ def main(argv: list[str] | None = None) -> int:
         where = " ".join(str(b) for b in opts.bags)
         print(f"ctramp-build-dataset: no env_<seed> bags in {where} "
               f"(make them with ctramp-generate-dataset --out {opts.bags[0]} --seeds 0:8)", file=sys.stderr)
+        return 2
+    done_files = read_done_files(bags)
+    mixed = mixed_versions(done_files)
+    if mixed and not opts.allow_mixed_versions:
+        print(f"ctramp-build-dataset: {mixed}", file=sys.stderr)
         return 2
     out: Path = opts.out
     out.mkdir(parents=True, exist_ok=True)
@@ -274,8 +310,10 @@ def main(argv: list[str] | None = None) -> int:
             except (OSError, ValueError):
                 pass
         versions.discard("")
+    draws = {str(seed_from_name(Path(name))): f["world_draw"] for name, f in done_files.items()
+             if f.get("world_draw") and seed_from_name(Path(name)) is not None}
     manifest = write_manifest(out, journal, cfg, size_m, split_of, versions, time.perf_counter() - t0,
-                              split_rule(opts))
+                              split_rule(opts), draws)
     counts = ", ".join(f"{s}: {manifest['splits'][s]['n_triplets']} triplets / {manifest['splits'][s]['n_pairs']} pairs"
                        for s in SPLITS)
     print(f"ctramp-build-dataset: {counts}; {len(manifest['skipped'])} bags skipped", file=sys.stderr)

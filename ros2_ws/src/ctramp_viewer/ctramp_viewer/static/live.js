@@ -112,10 +112,30 @@ function onState(st) {
     body.appendChild(tr);
   }
   document.getElementById("no-links").hidden = st.links.length > 0;
+  drawHealth(st.health || []);
   const seriesOf = key => ids.map(r => ({points: st.series[key][r] || [], color: colorOf(r), label: r}));
   drawPlot(document.getElementById("plot-coverage"), seriesOf("coverage"), {vMin: 0, format: v => (100 * v).toFixed(0) + "%"});
   drawPlot(document.getElementById("plot-info-gain"), seriesOf("info_gain"), {format: v => v.toFixed(3)});
   drawPlot(document.getElementById("plot-rtf"), [{points: st.series.rtf, color: "#e6e6e6"}], {vMin: 0});
+}
+
+function drawHealth(nodes) {  // one badge per node: its newest /diagnostics level, message on hover
+  const box = document.getElementById("health"); box.innerHTML = "";
+  let group = null, hw = null;
+  for (const n of nodes) {
+    if (n.hardware_id !== hw) {
+      hw = n.hardware_id; group = document.createElement("div"); group.className = "health-group";
+      const label = document.createElement("span"); label.className = "hw"; label.textContent = hw || "-";
+      group.appendChild(label); box.appendChild(group);
+    }
+    const badge = document.createElement("span");
+    badge.className = "badge level-" + n.level.toLowerCase();
+    badge.dataset.node = n.name; badge.dataset.level = n.level;
+    badge.title = n.name + " \u2014 " + n.message;
+    badge.textContent = n.name.split(": ")[0].split("/").pop() + " " + n.level;
+    group.appendChild(badge);
+  }
+  document.getElementById("no-health").hidden = nodes.length > 0;
 }
 
 function onMap(m) {
