@@ -10,7 +10,7 @@ import pytest
 
 SRC = Path(__file__).resolve().parent.parent / "ros2_ws" / "src"
 ROSDEP_KEYS = {
-    "numpy": "python3-numpy", "cv2": "python3-opencv", "yaml": "python3-yaml", "tqdm": "python3-tqdm",
+    "numpy": "python3-numpy", "numba": "python3-numba-pip", "cv2": "python3-opencv", "yaml": "python3-yaml", "tqdm": "python3-tqdm",
     "matplotlib": "python3-matplotlib", "rosbags": "python3-rosbags-pip", "torch": "python3-torch-pip",
     "safetensors": "python3-safetensors-pip", "pybullet": "python3-pybullet-pip",
     "mcap": "python3-mcap-pip", "zstandard": "python3-zstandard",

@@ -22,6 +22,7 @@ from ctramp_common.grid_shift import cell_offset, shifted
 from ctramp_navigation.costmap import (Costmap, build_costmap, disc_mask, obstacle_layer_from_elevation,
                                        obstacle_layer_from_grid)
 from ctramp_navigation.navigator_config import NavEvent, NavigatorConfig, NavState
+from ctramp_navigation import planner_kernels
 from ctramp_navigation.planner import PlanResult, path_blocked, plan
 from ctramp_navigation.prediction_costmap import (PlanningLayers, PredictionCostConfig,
                                                   costmap_with_prediction, planning_layers)
@@ -37,6 +38,7 @@ class Navigator:
                  prediction_cfg: PredictionCostConfig = PredictionCostConfig()) -> None:
         cfg.validate()
         prediction_cfg.validate()
+        planner_kernels.warm_up()   # compile (or load) the planner's loops now, not at the first plan
         self.cfg = cfg
         self.prediction_cfg = prediction_cfg
         self._follower = PurePursuit(cfg.follower)

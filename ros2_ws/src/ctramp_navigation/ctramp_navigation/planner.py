@@ -1,7 +1,8 @@
 """A* on a Costmap: 8-connected, octile heuristic, step cost = length * (1 + soft cost).
 
-The search is plain Python (heapq over flat indices of a grid padded with a lethal border,
-so the inner loop needs no bounds checks). A connected-components pre-check (OpenCV) answers
+The search runs over flat indices of a grid padded with a lethal border, so the inner loop
+needs no bounds checks: compiled with numba (ctramp_navigation.planner_kernels) when it is installed,
+else this module's plain-Python loop, with identical results. A connected-components pre-check (OpenCV) answers
 "no path" in about a millisecond instead of exhausting the start's region.
 benchmarks/bench_planner.py measures it.
 """
@@ -14,6 +15,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ctramp_navigation import planner_kernels
 from ctramp_navigation.costmap import Costmap
 
 SQRT2 = math.sqrt(2.0)
@@ -57,11 +59,12 @@ def nearest_free_cell(costmap: Costmap, i: int, j: int, radius_cells: int) -> tu
 
 
 def astar_cells(lethal: np.ndarray, cost: np.ndarray, start_ij: tuple[int, int],
-                goal_ij: tuple[int, int], heuristic_weight: float = 1.0
+                goal_ij: tuple[int, int], heuristic_weight: float = 1.0, compiled: bool | None = None
                 ) -> tuple[list[tuple[int, int]], float, int] | None:
     """A* from start to goal cell; (cells [(i, j)...], cost in cells, expansions) or None.
 
     The start cell may be lethal (the robot is where it is); every other cell on the path is not.
+    ``compiled``: None = the numba kernel when available; False = the Python loop (same result).
     """
     ny, nx = lethal.shape
     si, sj = start_ij
@@ -82,9 +85,13 @@ def astar_cells(lethal: np.ndarray, cost: np.ndarray, start_ij: tuple[int, int],
     _, labels = cv2.connectedComponents((1 - blocked_np), connectivity=8)
     if labels.flat[start] != labels.flat[goal]:
         return None
-    blocked = bytearray(blocked_np.tobytes())
     step = np.ones((ny + 2, nx + 2), np.float64)
     step[1:-1, 1:-1] += cost
+    if planner_kernels.COMPILED if compiled is None else compiled:
+        parent_np, g_np, expansions = planner_kernels.search(blocked_np.ravel(), step.ravel(), w, start, goal,
+                                                          float(heuristic_weight))
+        return _cells_from_parents(parent_np, w, goal, float(g_np[goal]), int(expansions))
+    blocked = bytearray(blocked_np.tobytes())
     step_l = step.ravel().tolist()
 
     neighbours = ((1, 1, 0, 1.0), (-1, -1, 0, 1.0), (w, 0, 1, 1.0), (-w, 0, -1, 1.0),
@@ -126,16 +133,22 @@ def astar_cells(lethal: np.ndarray, cost: np.ndarray, start_ij: tuple[int, int],
                 ay = -ay if ay < 0 else ay
                 h = hw * (ax + ay) + d_diag * (ax if ax < ay else ay)
                 push(heap, (ng + h, -ng, v))  # ties: deeper node first
+    return _cells_from_parents(parent, w, goal, g[goal], expansions)
+
+
+def _cells_from_parents(parent, w: int, goal: int, cost: float, expansions: int
+                        ) -> tuple[list[tuple[int, int]], float, int] | None:
+    """The (i, j) cells from the start to goal by following parent links (-2: goal not reached)."""
     if parent[goal] == -2:
         return None
     cells = []
-    u = goal
+    u = int(goal)
     while u != -1:
         uy, ux = divmod(u, w)
         cells.append((ux - 1, uy - 1))
-        u = parent[u]
+        u = int(parent[u])
     cells.reverse()
-    return cells, g[goal], expansions
+    return cells, cost, expansions
 
 
 def _line_cells(i0: float, j0: float, i1: float, j1: float) -> tuple[np.ndarray, np.ndarray]:
@@ -146,15 +159,19 @@ def _line_cells(i0: float, j0: float, i1: float, j1: float) -> tuple[np.ndarray,
     return ii, jj
 
 
-def shortcut_cells(costmap: Costmap, cells: np.ndarray) -> np.ndarray:
+def shortcut_cells(costmap: Costmap, cells: np.ndarray, compiled: bool | None = None) -> np.ndarray:
     """Greedy line-of-sight shortcutting of an A* cell path.
 
     A shortcut must cross no lethal cell and no cell costlier than the costliest cell of the
     stretch it replaces, so paths do not cut closer to obstacles than A* chose to.
+    ``compiled``: None = the numba kernel when available; False = the Python loop (same result).
     """
     if len(cells) <= 2:
         return cells
     lethal, cost = costmap.lethal, costmap.cost
+    if planner_kernels.COMPILED if compiled is None else compiled:
+        eps = cost.dtype.type(1e-6)   # what `max() + 1e-6` gives in the cost's own dtype (NEP 50)
+        return cells[planner_kernels.shortcut(lethal, cost, np.ascontiguousarray(cells, np.intp), eps)]
     path_cost = cost[cells[:, 1], cells[:, 0]]
     keep = [0]
     a = 0
