@@ -1,5 +1,6 @@
 """ctramp-nav-eval's report: per-run JSON, a markdown summary with medians and 95% bootstrap CIs
-over environments, paired differences against ``own`` / nearest frontier, bytes, PNG plots.
+over environments, paired differences against ``own`` / nearest frontier with their Wilcoxon
+signed-rank p-values (ctramp_nav_eval.paired_stats), bytes, PNG plots.
 
 Times of failed goals (and explorations that never reach the coverage goal) are censored at
 the time limit, so a failure never looks fast; the success counts are given beside them.
@@ -14,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ctramp_inference.metrics import mean_ci
+from ctramp_nav_eval.paired_stats import wilcoxon_p
 from ctramp_nav_eval.team_exploration import time_to_coverage
 from ctramp_nav_eval.variants import EXPLORE_VARIANTS, GOAL_VARIANTS
 
@@ -37,6 +39,12 @@ def _fmt(m: tuple, digits: int = 1) -> str:
         return "-"
     ci = f" [{lo:.{digits}f}, {hi:.{digits}f}]" if math.isfinite(lo) else ""
     return f"{med:.{digits}f}{ci}"
+
+
+def _p_text(diff) -> str:
+    """The Wilcoxon signed-rank p-value of paired differences, '-' when none is non-zero."""
+    p = wilcoxon_p(diff)
+    return "-" if not math.isfinite(p) else (f"{p:.2g}" if p >= 1e-4 else "< 1e-4")
 
 
 def load_rows(out: Path) -> tuple[list[dict], list[str]]:
@@ -75,9 +83,10 @@ def goal_section(rows: list[dict], setting: str, timeout_s: float) -> tuple[list
     lines = [f"### Goal reaching, {setting} obstacle density "
              f"({rows[0]['density'] if rows else '?'}), {len(seeds)} environments, 1 goal each", "",
              f"Time to goal censored at {timeout_s:.0f} s for failures; navigator unknown_cost "
-             f"{_unknown_cost(rows)}. Medians [95% bootstrap CI over environments].", "",
-             "| variant | success | time to goal [s] | paired diff vs own [s] | gain vs own | path [m] | replans | "
-             "recoveries | collisions (total) | bytes (median) |", "|---|---|---|---|---|---|---|---|---|---|"]
+             f"{_unknown_cost(rows)}. Medians [95% bootstrap CI over environments]; Wilcoxon signed-rank p "
+             "of the paired differences.", "",
+             "| variant | success | time to goal [s] | paired diff vs own [s] | Wilcoxon p | gain vs own | path [m] | "
+             "replans | recoveries | collisions (total) | bytes (median) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     summary = {}
     sel = {v: [r for r in rows if r["variant"] == v and r["seed"] in t["own"]] for v in variants}
     own_med = float(np.median([t["own"][s] for s in seeds])) if seeds else math.nan
@@ -93,7 +102,7 @@ def goal_section(rows: list[dict], setting: str, timeout_s: float) -> tuple[list
                       "bytes_median": float(np.median([r["bytes"] for r in rs])) if rs else math.nan,
                       "median_diff_s": median_ci(diff)[0]}
         lines.append(f"| {v} | {succ}/{len(rs)} | {_fmt(median_ci(vals))} | {_fmt(median_ci(diff))} | "
-                     f"{100 * gain:+.1f}% | {_fmt(median_ci([r['path_m'] for r in rs]))} | "
+                     f"{_p_text(diff)} | {100 * gain:+.1f}% | {_fmt(median_ci([r['path_m'] for r in rs]))} | "
                      f"{_fmt(median_ci([r['replans'] for r in rs]), 0)} | {_fmt(mean_ci([r['recoveries'] for r in rs]), 2)} (mean) | "
                      f"{summary[v]['collisions']} | {summary[v]['bytes_median']:.0f} |")
     crossing = [r["crossing_cells"] > 0 for r in sel["own"]]
@@ -141,10 +150,11 @@ def explore_section(rows: list[dict]) -> tuple[list[str], dict]:
     lines = [f"### Team exploration, 2 robots, {len(seeds)} environments", "",
              f"Time to {100 * goal:.0f}% (and 60%) team coverage of the traversable area, censored at the "
              f"{limit:.0f} s limit; navigator unknown_cost {_unknown_cost(rows)}. Medians [95% bootstrap CI "
-             f"over environments]. Runs stop at the coverage goal.", "",
+             f"over environments]; Wilcoxon signed-rank p of the paired differences. Runs stop at the "
+             "coverage goal.", "",
              f"| variant | reached {100 * goal:.0f}% | time to {100 * goal:.0f}% [s] | paired diff vs nearest [s] | "
-             "gain vs nearest | time to 60% [s] | coverage at 60 s | frontiers reached | collisions | bytes (median) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "Wilcoxon p | gain vs nearest | time to 60% [s] | coverage at 60 s | frontiers reached | collisions | "
+             "bytes (median) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     summary = {}
     for v in variants:
         rs = [r for r in rows if r["variant"] == v and r["seed"] in t["nearest_frontier"]]
@@ -158,7 +168,7 @@ def explore_section(rows: list[dict]) -> tuple[list[str], dict]:
                       "median_time_s": med, "gain_vs_nearest": gain,
                       "bytes_median": float(np.median([r["bytes"] for r in rs])) if rs else math.nan}
         lines.append(f"| {v} | {summary[v]['reached']}/{len(rs)} | {_fmt(median_ci(vals))} | {_fmt(median_ci(diff))} | "
-                     f"{100 * gain:+.1f}% | {_fmt(median_ci(t60))} | {_fmt(median_ci(cov60), 3)} | "
+                     f"{_p_text(diff)} | {100 * gain:+.1f}% | {_fmt(median_ci(t60))} | {_fmt(median_ci(cov60), 3)} | "
                      f"{_fmt(median_ci([sum(r['frontiers_reached']) for r in rs]), 0)} | "
                      f"{sum(r['collisions'] for r in rs)} | {summary[v]['bytes_median']:.0f} |")
     lines.append("")
