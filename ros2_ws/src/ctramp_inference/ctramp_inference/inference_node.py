@@ -56,13 +56,8 @@ class InferenceNode(Node):
                                          errors=(ValueError, ModelLoadError))
         p = self.params.values
         self.robot_id = p["robot_id"]
-        self.min_period_s = p["min_period_s"]
-        self.min_peer_points = p["min_peer_points"]
         self.cache = PeerPredictionCache(p["peer_refresh_period_s"])
-        self.working_min_conf = p["working_min_confidence"]
-        self.obstacle_cfg = ObstacleConfig(obstacle_height_m=p["obstacle_height_m"])
-        self.region_threshold = None if p["region_threshold"] == -1.0 else p["region_threshold"]
-
+        self._take_settings(p)
         torch.set_num_threads(max(1, p["num_threads"]))
         self.predictor = MapPredictor.load(p["model_dir"], method=p["method"])
 
@@ -92,6 +87,13 @@ class InferenceNode(Node):
         self.create_timer(0.05, self.maybe_predict)
         self.get_logger().info(f"{self.robot_id}: predicting with '{p['method']}' from {p['model_dir']}")
 
+    def _take_settings(self, p: dict) -> None:
+        """The settings the prediction loop reads, from the current parameter values."""
+        self.min_period_s, self.min_peer_points = p["min_period_s"], p["min_peer_points"]
+        self.working_min_conf = p["working_min_confidence"]
+        self.obstacle_cfg = ObstacleConfig(obstacle_height_m=p["obstacle_height_m"])
+        self.region_threshold = None if p["region_threshold"] == -1.0 else p["region_threshold"]
+
     def _apply_parameters(self, p: dict, changed: dict) -> None:
         """A live change (ros2 param set) takes effect at once; a new method's weights load first
         (ModelLoadError: refused, the old predictor stays)."""
@@ -101,11 +103,8 @@ class InferenceNode(Node):
             self.predictor = MapPredictor.load(p["model_dir"], method=p["method"])
         if "num_threads" in changed:
             torch.set_num_threads(max(1, p["num_threads"]))
-        self.min_period_s, self.min_peer_points = p["min_period_s"], p["min_peer_points"]
         self.cache.refresh_period_s = p["peer_refresh_period_s"]
-        self.working_min_conf = p["working_min_confidence"]
-        self.obstacle_cfg = ObstacleConfig(obstacle_height_m=p["obstacle_height_m"])
-        self.region_threshold = None if p["region_threshold"] == -1.0 else p["region_threshold"]
+        self._take_settings(p)
         if any(name in changed for name in REPREDICT):
             self.cache = PeerPredictionCache(p["peer_refresh_period_s"])   # made with the old setting
             self.done_key = None

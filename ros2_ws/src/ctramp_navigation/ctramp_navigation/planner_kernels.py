@@ -10,8 +10,8 @@ line cells computed as np.linspace would (the same t values, the same floor), so
 cells (ctramp_navigation/test/test_planner_kernels.py checks both on random maps).
 
 Replanning is where a robot process spends most of its CPU with six robots
-(docs/performance.md), and the Python loop is its hot spot. Without numba the same loop runs as
-plain Python (``COMPILED`` is False). The compiled function is cached on disk
+(docs/performance.md), and the Python loop is its hot spot. Without numba ``COMPILED`` is False
+and the planner runs its own Python loops, which are faster interpreted than these array loops. The compiled function is cached on disk
 (``cache=True``), so a process after the first loads it instead of compiling it.
 """
 from __future__ import annotations
