@@ -25,7 +25,6 @@ import argparse
 import os
 import re
 import shutil
-import signal
 import statistics
 import subprocess
 import sys
@@ -37,24 +36,10 @@ from pathlib import Path
 from typing import Iterator
 
 ROOT = Path(__file__).resolve().parent.parent
-TICK = os.sysconf("SC_CLK_TCK")
+sys.path.insert(0, str(ROOT))   # ctramp_stack lives beside run_stack.py
 MODES = ("none", "robot", "all")
 
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU seconds of pid and its reaped children; NaN when it is gone."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return float("nan")
-    return sum(int(f) for f in fields[11:15]) / TICK
-
-
-def cpu_model() -> str:
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return "unknown CPU"
+from ctramp_stack.stack_process import StackProcess, cpu_model, cpu_seconds, stack_env  # noqa: E402
 
 
 def package_path(root: Path) -> str:
@@ -122,8 +107,7 @@ class LatencyProbe:
 
 def run_once(root: Path, robots: int, compose: str | None, seconds: float, warmup: float,
              extra: list[str], domain: int) -> dict:
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(domain),
-               PYTHONPATH=package_path(root), PYTHONUNBUFFERED="1")
+    env = stack_env(domain, pythonpath=package_path(root))
     os.environ["ROS_DOMAIN_ID"] = str(domain)   # the latency probe joins the same domain
     where = subprocess.run([sys.executable, "-c", "import ctramp_sim; print(ctramp_sim.__file__)"], env=env,
                            cwd=root, capture_output=True, text=True).stdout.strip()
@@ -132,24 +116,20 @@ def run_once(root: Path, robots: int, compose: str | None, seconds: float, warmu
     if compose is not None:
         argv += ["--compose", compose]
     probe = LatencyProbe(robots)
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
-                            cwd=root, start_new_session=True)
-    lines: list[str] = []
-    threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True).start()
+    stack = StackProcess(argv, env=env, cwd=root)
     try:
         time.sleep(warmup)
-        children = dict((n, int(p)) for n, p in re.findall(r"started (\S+) \(pid (\d+)\)", "".join(lines)))
-        children["run_stack"] = proc.pid   # the supervisor and its status monitor (an rclpy node) count too
+        children = stack.children()
+        children["run_stack"] = stack.pid   # the supervisor and its status monitor (an rclpy node) count too
         start = {n: cpu_seconds(p) for n, p in children.items()}
-        n0, t0, probe.recording = len(lines), time.monotonic(), True
+        n0, t0, probe.recording = len(stack.lines), time.monotonic(), True
         time.sleep(seconds)
         wall = time.monotonic() - t0
         end = {n: cpu_seconds(p) for n, p in children.items()}
-        window = "".join(lines[n0:])
+        window = "\n".join(stack.lines[n0:])
     finally:
         probe.recording = False
-        os.killpg(proc.pid, signal.SIGINT)
-        proc.wait(timeout=30)
+        stack.stop(grace_s=30.0)
         probe.close()
     pairs = [(float(w), float(t)) for w, t in re.findall(r"wall +(\d+\.\d+)s \| sim +(\d+\.\d+)s", window)]
     rtfs = sorted(float(x) for x in re.findall(r"RTF (\d+\.\d+)", window))

@@ -18,15 +18,15 @@ import argparse
 import json
 import os
 import re
-import signal
-import subprocess
 import sys
-import threading
 import time
 from collections import Counter, defaultdict
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))   # ctramp_stack lives beside run_stack.py
+from ctramp_stack.stack_process import StackProcess, cpu_model, process_tree  # noqa: E402
+
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 PAGE = os.sysconf("SC_PAGE_SIZE")
 
@@ -43,23 +43,6 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def children_of(root: int) -> list[int]:
-    """root and every process below it."""
-    parent: dict[int, int] = {}
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                parent[int(d.name)] = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-    out, todo = [], [root]
-    while todo:
-        pid = todo.pop()
-        out.append(pid)
-        todo += [c for c, p in parent.items() if p == pid]
-    return out
-
-
 def sample(pid: int) -> tuple[int, float] | None:
     """(RSS bytes, CPU seconds used so far) or None when gone."""
     try:
@@ -73,22 +56,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
-    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
+    cpu = cpu_model()
     print(f"soak: {args.robots} robots, {args.minutes:g} min, CPU {cpu} x {os.cpu_count()}", flush=True)
     argv_stack = [sys.executable, str(REPO / "run_stack.py"), "--robots", str(args.robots), "--duration",
                   str(args.minutes * 60.0), "--log-dir", str(args.out / "logs"), "--status-period", "10",
                   *(["--record", str(args.record)] if args.record else []), *args.stack_arg]
-    stack = subprocess.Popen(argv_stack, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                             errors="replace", cwd=REPO, start_new_session=True)
-    lines: list[str] = []
-    log = open(args.out / "stack.log", "w", encoding="utf-8")
-
-    def pump() -> None:
-        for line in stack.stdout:
-            lines.append(line.rstrip("\n"))
-            log.write(line)
-
-    threading.Thread(target=pump, daemon=True).start()
+    stack = StackProcess(argv_stack, cwd=REPO, log_path=args.out / "stack.log")
+    lines = stack.lines   # grows with the stack's output
     names: dict[int, str] = {stack.pid: "run_stack"}
     series: dict[str, list[tuple[float, float, float]]] = defaultdict(list)   # name -> (t, rss MB, cpu %)
     last_cpu: dict[int, tuple[float, float]] = {}
@@ -99,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
                 if m := re.search(r"started (\S+) \(pid (\d+)\)", l):
                     names[int(m[2])] = m[1]
             now = time.monotonic()
-            for pid in children_of(stack.pid):
+            for pid in process_tree(stack.pid):
                 s = sample(pid)
                 if s is None:
                     continue
@@ -114,10 +88,8 @@ def main(argv: list[str] | None = None) -> int:
             while time.monotonic() < now + args.sample_s and stack.poll() is None:
                 time.sleep(0.2)
     except KeyboardInterrupt:
-        os.killpg(stack.pid, signal.SIGINT)
+        stack.stop()
     stack.wait()
-    time.sleep(0.5)
-    log.close()
     return report(args, lines, series, time.monotonic() - t0, cpu)
 
 

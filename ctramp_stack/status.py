@@ -70,10 +70,10 @@ def team_explored_fraction(grids: list[tuple[np.ndarray, tuple[float, float]]], 
 
 
 class StatusMonitor:
-    def __init__(self, num_robots: int, use_sim_time: bool = True) -> None:
+    def __init__(self, num_robots: int, use_sim_time: bool = True, node_name: str = "run_stack_status") -> None:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("run_stack_status", context=self.context)
+        self.node = rclpy.create_node(node_name, context=self.context)
         self.executor = make_executor(context=self.context)  # $CTRAMP_EXECUTOR, as the nodes
         self.executor.add_node(self.node)
         self.robots = [f"robot{k}" for k in range(1, num_robots + 1)]

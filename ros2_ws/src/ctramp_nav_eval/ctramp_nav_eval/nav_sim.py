@@ -12,19 +12,23 @@ robot would have made.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
-from ctramp_datasets.episode import _border_mask, _own_obstacle_grid, make_terrain, EpisodeConfig
+from ctramp_datasets.episode import _border_mask, _own_obstacle_grid
 from ctramp_mapping.elevation_map import ElevationMap, ElevationMapConfig
 from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
 from ctramp_navigation.costmap import CostmapConfig
 from ctramp_navigation.distance import euclidean_distance_cells
 from ctramp_navigation.navigator import Navigator, NavigatorConfig
 from ctramp_navigation.prediction_costmap import PredictionCostConfig
+from ctramp_navigation.pure_pursuit import PurePursuitConfig
+from ctramp_nav_eval.environments import environment
 from ctramp_sim.lidar import LidarConfig
 from ctramp_sim.terrain import Terrain, TerrainConfig
+from ctramp_sim.jackal import JackalSpec
+from ctramp_sim.world_draw import WorldDraw
 
 
 @dataclass(frozen=True)
@@ -39,18 +43,36 @@ class SimSettings:
     collision_clearance_m: float = 0.22
     trajectory_min_distance_m: float = 0.1
     unknown_cost: float = 0.0            # the navigator's CostmapConfig.unknown_cost (0 = optimistic)
+    terrain_file: str = ""               # run on this terrain file, not the seed's world (environments)
+    world_draw: WorldDraw | None = None  # the seed's drawn world and sensor (--world-config; environments)
 
     def terrain_config(self) -> TerrainConfig:
         return TerrainConfig(obstacle_density=self.obstacle_density)
 
+    def jackal_spec(self) -> JackalSpec:
+        """The Jackal with its LiDAR at the drawn mounting height (today's 0.29 m unless drawn)."""
+        if self.world_draw is not None and "lidar" in self.world_draw.randomized:
+            return self.world_draw.jackal_spec()
+        return JackalSpec()
+
     def lidar(self, seed: int) -> LidarConfig:
-        return LidarConfig(rate_hz=self.lidar_rate_hz, horizontal_steps=self.lidar_horizontal_steps,
-                           num_threads=1, seed=int(seed) % (2 ** 31))
+        options = dict(rate_hz=self.lidar_rate_hz, horizontal_steps=self.lidar_horizontal_steps,
+                       num_threads=1, seed=int(seed) % (2 ** 31))
+        if self.world_draw is not None and "lidar" in self.world_draw.randomized:
+            return self.world_draw.lidar_config(**options)
+        return LidarConfig(**options)
+
+    @property
+    def cruise_speed_mps(self) -> float:
+        if self.world_draw is not None and "speed" in self.world_draw.randomized:
+            return self.world_draw.speed_mps
+        return PurePursuitConfig.cruise_speed_mps
 
 
 def make_environment(seed: int, settings: SimSettings) -> tuple[Terrain, np.ndarray]:
-    """Terrain of this seed and density and its largest traversable region (datagen's rule)."""
-    return make_terrain(replace(EpisodeConfig(), terrain=settings.terrain_config()), seed)
+    """Terrain of this seed and settings (density, terrain file or world draw: environments) and its
+    largest traversable region (datagen's rule)."""
+    return environment(seed, settings.terrain_config(), settings.terrain_file, settings.world_draw)[:2]
 
 
 def clearance_to_obstacles_m(obstacle: np.ndarray, resolution_m: float) -> np.ndarray:
@@ -69,8 +91,8 @@ class SimRobot:
         self.k, self.id, self.settings = k, f"robot{k + 1}", settings
         self.res = terrain.resolution_m
         self.nav = Navigator(nav_cfg or NavigatorConfig(
-            costmap=CostmapConfig(unknown_cost=settings.unknown_cost), control_period_s=settings.control_period_s),
-            PredictionCostConfig())
+            costmap=CostmapConfig(unknown_cost=settings.unknown_cost), control_period_s=settings.control_period_s,
+            follower=PurePursuitConfig(cruise_speed_mps=settings.cruise_speed_mps)), PredictionCostConfig())
         self.emap = emap or ElevationMap(ElevationMapConfig(size_m=terrain.size_m, cells=terrain.shape[0],
                                                             max_range_m=lidar.max_range_m + 1.0))
         self.traj = TrajectoryRecorder(settings.trajectory_min_distance_m)

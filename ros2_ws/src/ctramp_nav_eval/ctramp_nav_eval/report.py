@@ -1,6 +1,11 @@
 """ctramp-nav-eval's report: per-run JSON, a markdown summary with medians and 95% bootstrap CIs
 over environments, paired differences against ``own`` / nearest frontier with their Wilcoxon
-signed-rank p-values (ctramp_nav_eval.paired_stats), bytes, PNG plots.
+signed-rank p-values (ctramp_nav_eval.paired_stats), bytes, PNG plots (report_plots).
+
+One section per team setting (robots, comm range, link loss; team_report), the default
+setting's under the titles it always had. Goal tables add SPL (success weighted by path length):
+the mean with its 95% bootstrap CI (SPL is usually reported as a mean), the mean paired
+difference against ``own`` with its CI and Wilcoxon p. Goal rows pair by (seed, robot, goal).
 
 Times of failed goals (and explorations that never reach the coverage goal) are censored at
 the time limit, so a failure never looks fast; the success counts are given beside them.
@@ -15,8 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from ctramp_inference.metrics import mean_ci
+from ctramp_nav_eval.environments import terrain_line
 from ctramp_nav_eval.paired_stats import wilcoxon_p
 from ctramp_nav_eval.team_exploration import time_to_coverage
+from ctramp_nav_eval.report_plots import coverage_at as _coverage_at, plots
+from ctramp_nav_eval.team_report import TeamKey, default_team, radio_title, team_key, team_keys, team_name, team_title
 from ctramp_nav_eval.variants import EXPLORE_VARIANTS, GOAL_VARIANTS
 
 
@@ -60,9 +68,20 @@ def load_rows(out: Path) -> tuple[list[dict], list[str]]:
     return rows, errors
 
 
-def _paired(rows: list[dict], variants, key: str) -> dict[str, dict[int, float]]:
-    """variant -> {seed: value}, only seeds every variant has."""
-    by = {v: {r["seed"]: r[key] for r in rows if r["variant"] == v} for v in variants}
+def _seed(r: dict) -> int:
+    return r["seed"]
+
+
+def _goal_unit(r: dict) -> tuple:
+    """What pairs goal rows across variants: one robot's goal in one environment."""
+    return r["seed"], r.get("robot", "robot1"), r.get("goal_index", 0)
+
+
+def _paired(rows: list[dict], variants, key: str, unit=_seed) -> dict[str, dict]:
+    """variant -> {unit: value} (a unit is a seed, or _goal_unit's), only units every variant has;
+    a value the rows lack (rows from before it was recorded) is NaN."""
+    by = {v: {unit(r): math.nan if r.get(key) is None else r[key] for r in rows if r["variant"] == v}
+          for v in variants}
     common = set.intersection(*(set(d) for d in by.values())) if by else set()
     return {v: {s: d[s] for s in sorted(common)} for v, d in by.items()}
 
@@ -73,22 +92,30 @@ def _unknown_cost(rows: list[dict]) -> str:
     return ", ".join("not recorded" if c is None else f"{c:g}" for c in costs) or "?"
 
 
-def goal_section(rows: list[dict], setting: str, timeout_s: float) -> tuple[list[str], dict]:
-    rows = [r for r in rows if r["experiment"] == "goals" and r["setting"] == setting]
+def goal_section(rows: list[dict], setting: str, timeout_s: float,
+                 team: TeamKey | None = None) -> tuple[list[str], dict]:
+    """One setting's goal table; team: the rows' (robots, comm range, link loss), the default if None."""
+    team = team or default_team("goals")
+    rows = [r for r in rows if r["experiment"] == "goals" and r["setting"] == setting and team_key(r) == team]
     variants = [v for v in GOAL_VARIANTS if any(r["variant"] == v for r in rows)]
     if "own" not in variants:
         return [], {}
-    t = _paired(rows, variants, "time_censored_s")
+    t = _paired(rows, variants, "time_censored_s", _goal_unit)
+    spl = _paired(rows, variants, "spl", _goal_unit)
     seeds = sorted(t["own"])
+    n_envs = len({u[0] for u in seeds})
+    goals = "1 goal each" if len(seeds) == n_envs else f"{len(seeds)} goals (one per robot)"
     lines = [f"### Goal reaching, {setting} obstacle density "
-             f"({rows[0]['density'] if rows else '?'}), {len(seeds)} environments, 1 goal each", "",
+             f"({rows[0]['density'] if rows else '?'}){team_title(team, 'goals')}, {n_envs} environments, {goals}", "",
              f"Time to goal censored at {timeout_s:.0f} s for failures; navigator unknown_cost "
              f"{_unknown_cost(rows)}. Medians [95% bootstrap CI over environments]; Wilcoxon signed-rank p "
-             "of the paired differences.", "",
+             "of the paired differences. SPL (success weighted by the ground-truth shortest path over the "
+             "path driven): means [95% bootstrap CI].", "",
              "| variant | success | time to goal [s] | paired diff vs own [s] | Wilcoxon p | gain vs own | path [m] | "
-             "replans | recoveries | collisions (total) | bytes (median) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "replans | recoveries | collisions (total) | bytes (median) | SPL (mean) | paired SPL diff vs own "
+             "(mean) | SPL Wilcoxon p |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     summary = {}
-    sel = {v: [r for r in rows if r["variant"] == v and r["seed"] in t["own"]] for v in variants}
+    sel = {v: [r for r in rows if r["variant"] == v and _goal_unit(r) in t["own"]] for v in variants}
     own_med = float(np.median([t["own"][s] for s in seeds])) if seeds else math.nan
     for v in variants:
         vals = [t[v][s] for s in seeds]
@@ -97,16 +124,21 @@ def goal_section(rows: list[dict], setting: str, timeout_s: float) -> tuple[list
         gain = 1.0 - med / own_med if own_med > 0 else math.nan
         rs = sel[v]
         succ = sum(r["success"] for r in rs)
+        spl_vals = [spl[v][s] for s in seeds]
+        spl_diff = [spl[v][s] - spl["own"][s] for s in seeds]
         summary[v] = {"n": len(rs), "success": succ, "median_time_s": med, "gain_vs_own": gain,
                       "collisions": sum(r["collisions"] for r in rs),
                       "bytes_median": float(np.median([r["bytes"] for r in rs])) if rs else math.nan,
-                      "median_diff_s": median_ci(diff)[0]}
+                      "median_diff_s": median_ci(diff)[0], "spl_mean": mean_ci(spl_vals)[0],
+                      "spl_diff_mean": mean_ci(spl_diff)[0]}
         lines.append(f"| {v} | {succ}/{len(rs)} | {_fmt(median_ci(vals))} | {_fmt(median_ci(diff))} | "
                      f"{_p_text(diff)} | {100 * gain:+.1f}% | {_fmt(median_ci([r['path_m'] for r in rs]))} | "
                      f"{_fmt(median_ci([r['replans'] for r in rs]), 0)} | {_fmt(mean_ci([r['recoveries'] for r in rs]), 2)} (mean) | "
-                     f"{summary[v]['collisions']} | {summary[v]['bytes_median']:.0f} |")
+                     f"{summary[v]['collisions']} | {summary[v]['bytes_median']:.0f} | {_fmt(mean_ci(spl_vals), 3)} | "
+                     f"{_fmt(mean_ci(spl_diff), 3)} | {_p_text(spl_diff)} |")
     crossing = [r["crossing_cells"] > 0 for r in sel["own"]]
-    lines += ["", f"Goals whose straight line from robot 1 crosses obstacles robot 2 saw: "
+    who = ("robot 1", "robot 2") if team[0] == 2 else ("the robot", "its peers")
+    lines += ["", f"Goals whose straight line from {who[0]} crosses obstacles {who[1]} saw: "
               f"{sum(crossing)}/{len(crossing)}.", ""]
     return lines + _goal_targets(summary), summary
 
@@ -126,6 +158,9 @@ def _goal_targets(s: dict) -> list[str]:
         (f"<= 1/20 of map sharing's bytes: {d['bytes_median']:.0f} vs {m['bytes_median']:.0f} "
          f"({d['bytes_median'] / max(m['bytes_median'], 1):.4f})", d["bytes_median"] <= m["bytes_median"] / 20),
     ]
+    if math.isfinite(d["spl_mean"]) and math.isfinite(o["spl_mean"]):
+        checks.append((f"SPL >= own's + 0.05 (means): {d['spl_mean']:.3f} vs {o['spl_mean']:.3f} "
+                       f"(paired {d['spl_diff_mean']:+.3f})", d["spl_mean"] >= o["spl_mean"] + 0.05))
     if ceiling >= 0.2:
         checks.append((f"map_share gains >= 20% here, so default must gain >= 12.4%: {100 * gain:+.1f}%", gain >= 0.124))
     out = ["Targets:"]
@@ -134,8 +169,10 @@ def _goal_targets(s: dict) -> list[str]:
     return out + [""]
 
 
-def explore_section(rows: list[dict]) -> tuple[list[str], dict]:
-    rows = [r for r in rows if r["experiment"] == "explore"]
+def explore_section(rows: list[dict], team: TeamKey | None = None) -> tuple[list[str], dict]:
+    """One team setting's exploration table (the default setting if team is None)."""
+    team = team or default_team("explore")
+    rows = [r for r in rows if r["experiment"] == "explore" and team_key(r) == team]
     variants = [v for v in EXPLORE_VARIANTS if any(r["variant"] == v for r in rows)]
     if "nearest_frontier" not in variants:
         return [], {}
@@ -147,7 +184,8 @@ def explore_section(rows: list[dict]) -> tuple[list[str], dict]:
     t = _paired(rows, variants, "t_goal_censored")
     seeds = sorted(t["nearest_frontier"])
     base = float(np.median([t["nearest_frontier"][s] for s in seeds])) if seeds else math.nan
-    lines = [f"### Team exploration, 2 robots, {len(seeds)} environments", "",
+    radio = "" if team == default_team("explore") else radio_title(team)
+    lines = [f"### Team exploration, {team[0]} robots{radio}, {len(seeds)} environments", "",
              f"Time to {100 * goal:.0f}% (and 60%) team coverage of the traversable area, censored at the "
              f"{limit:.0f} s limit; navigator unknown_cost {_unknown_cost(rows)}. Medians [95% bootstrap CI "
              f"over environments]; Wilcoxon signed-rank p of the paired differences. Runs stop at the "
@@ -191,51 +229,6 @@ def _censored(t: float, limit: float) -> float:
     return limit if not math.isfinite(t) else t
 
 
-def _coverage_at(r: dict, t_s: float) -> float:
-    """Coverage at t_s (the last value holds after a run stopped at the coverage goal)."""
-    times, cov = r["times_s"], r["coverage"]
-    if not times:
-        return math.nan
-    k = int(np.searchsorted(times, t_s, side="right")) - 1
-    return float(cov[max(k, 0)]) if times[-1] >= t_s or r["end"] == "coverage_goal" else math.nan
-
-
-def _plots(out: Path, rows: list[dict]) -> list[str]:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    files = []
-    ex = [r for r in rows if r["experiment"] == "explore"]
-    if ex:
-        fig, ax = plt.subplots(figsize=(6, 4))
-        grid = np.arange(0, ex[0]["time_limit_s"] + 1, 2.0)
-        for v in EXPLORE_VARIANTS:
-            curves = np.array([[_coverage_at(r, t) for t in grid] for r in ex if r["variant"] == v])
-            if len(curves):
-                ax.plot(grid, np.nanmedian(curves, axis=0), label=f"{v} (median, n={len(curves)})")
-                ax.fill_between(grid, np.nanpercentile(curves, 25, axis=0), np.nanpercentile(curves, 75, axis=0),
-                                alpha=0.2)
-        ax.axhline(ex[0]["coverage_goal"], color="grey", lw=0.8, ls="--")
-        ax.set(xlabel="sim time [s]", ylabel="team coverage of traversable area", title="Team exploration (IQR bands)")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out / "coverage_over_time.png", dpi=110)
-        plt.close(fig)
-        files.append("coverage_over_time.png")
-    for setting in sorted({r["setting"] for r in rows if r["experiment"] == "goals"}):
-        gr = [r for r in rows if r["experiment"] == "goals" and r["setting"] == setting]
-        vs = [v for v in GOAL_VARIANTS if any(r["variant"] == v for r in gr)]
-        fig, ax = plt.subplots(figsize=(7, 4))
-        ax.boxplot([[r["time_censored_s"] for r in gr if r["variant"] == v] for v in vs], tick_labels=vs)
-        ax.set(ylabel="time to goal [s] (failures at the limit)", title=f"Goal reaching, {setting} density")
-        fig.tight_layout()
-        name = f"time_to_goal_{setting}.png"
-        fig.savefig(out / name, dpi=110)
-        plt.close(fig)
-        files.append(name)
-    return files
-
-
 def write_report(out: Path, args: dict) -> None:
     out = Path(out)
     rows, errors = load_rows(out)
@@ -247,16 +240,19 @@ def write_report(out: Path, args: dict) -> None:
                 if ln.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() else ""
     lines = ["# Navigation and exploration with predicted maps", "",
              "Generated by `ctramp-nav-eval` (ros2_ws/src/ctramp_nav_eval); per-run rows in goals.json and "
-             f"explore.json. CPU: {cpu}. Arguments: `{json.dumps({k: str(v) for k, v in args.items()})}`.", ""]
+             f"explore.json. CPU: {cpu}. Arguments: `{json.dumps({k: str(v) for k, v in args.items()})}`.", "",
+             terrain_line(rows), ""]
     summaries = {}
-    for setting in ("default", "dense"):
-        sec, summ = goal_section(goals, setting, float(args.get("goal_timeout", 40.0)))
+    for team in team_keys(goals, "goals"):   # the default team setting first, with today's section titles
+        for setting in ("default", "dense"):
+            sec, summ = goal_section(goals, setting, float(args.get("goal_timeout", 40.0)), team)
+            lines += sec
+            summaries[f"goals_{setting}{team_name(team, 'goals')}"] = summ
+    for team in team_keys(explore, "explore"):
+        sec, summ = explore_section(explore, team)
         lines += sec
-        summaries[f"goals_{setting}"] = summ
-    sec, summ = explore_section(explore)
-    lines += sec
-    summaries["explore"] = summ
-    files = _plots(out, rows)
+        summaries[f"explore{team_name(team, 'explore')}"] = summ
+    files = plots(out, rows)
     lines += ["Plots: " + ", ".join(f"[{f}]({f})" for f in files), ""]
     if errors:
         lines += ["Runs that failed:", ""] + [f"- {e}" for e in errors] + [""]

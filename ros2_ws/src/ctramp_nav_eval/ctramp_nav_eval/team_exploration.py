@@ -1,20 +1,24 @@
-"""Team exploration: 2 robots explore one environment at once, each with its own Explorer.
+"""Team exploration: 2 to 4 robots explore one environment at once, each with its own Explorer.
 
 Variants (same seed, starts and LiDAR noise):
 - ``nearest_frontier``: own map only, nearest reachable frontier;
-- ``predicted``: the peer's trajectory reaches the robot through the relay's radio model
-  (ctramp_relay.RadioNetwork: range gate ``comm_range_m``, wire bytes counted) and the default
-  model predicts from it; frontiers are scored by expected information per metre;
-- ``map_share``: while the link is open the peer's whole elevation map is delivered every
-  ``map_share_period_s`` (heightmap bytes counted), used as a confidence-1 prediction.
+- ``predicted``: the peers' trajectories reach each robot through the relay's radio model
+  (ctramp_nav_eval.peer_radio over ctramp_relay.RadioNetwork: range gate ``comm_range_m``, each
+  message lost with ``link_loss`` and resent, wire bytes counted) and the default model predicts
+  from each peer heard, fused over peers with the inference node's rule (team_prediction);
+  frontiers are scored by expected information per metre;
+- ``map_share``: while a link is open the peer's whole elevation map is delivered every
+  ``map_share_period_s`` (heightmap bytes counted, each delivery lost with ``link_loss``); a
+  robot merges the maps of every peer it holds one of (the same fusion rule), used as a
+  confidence-1 prediction.
 
-The team starts together (robot 2 within ``start_spread_m`` of robot 1, a common base), so the
-link is open at first and closes as the robots spread out. LiDAR at 2 Hz (dataset generation's
-rate) so the ground rings sweep the area the robots drive through.
-Team coverage = cells of the largest traversable region observed by either robot (known cells
+The team starts together (robots 2..N within ``start_spread_m`` of robot 1, a common base, at
+least 1 m apart), so the links are open at first and close as the robots spread out. LiDAR at
+2 Hz (dataset generation's rate) so the ground rings sweep the area the robots drive through.
+Team coverage = cells of the largest traversable region observed by any robot (known cells
 after the explorer's gap closing, ctramp_navigation.frontiers.explored_mask) / cells of that
 region, sampled every ``sample_period_s``. A run ends at ``coverage_goal``, at
-``time_limit_s``, or when both explorers report no reachable frontier.
+``time_limit_s``, or when every explorer reports no reachable frontier.
 """
 from __future__ import annotations
 
@@ -25,13 +29,15 @@ import numpy as np
 
 from ctramp_navigation.exploration import Explorer, ExplorerConfig
 from ctramp_navigation.frontiers import FrontierConfig, explored_mask
-from ctramp_navigation.traversability import sample_points
-from ctramp_relay.config import RadioConfig
-from ctramp_relay.network import RadioNetwork
 from ctramp_relay.wire import heightmap_bytes
 from ctramp_sim.world import PhysicsConfig, SimWorld
 from ctramp_nav_eval.nav_sim import SimRobot, SimSettings, clearance_to_obstacles_m, make_environment
+from ctramp_nav_eval.peer_radio import PeerRadio, check_link
+from ctramp_nav_eval.team import check_team_size, team_starts
+from ctramp_nav_eval.team_prediction import predict_from_peers
 from ctramp_nav_eval.variants import EXPLORE_VARIANTS, PredictionSource
+
+RADIO_PERIOD_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -41,10 +47,16 @@ class ExploreConfig:
     start_spread_m: tuple[float, float] = (2.0, 4.0)
     coverage_goal: float = 0.8
     comm_range_m: float = 10.0
+    link_loss: float = 0.0            # the radio's drop_probability per message (and per map delivery)
+    robots: int = 2
     map_share_period_s: float = 1.0
     sample_period_s: float = 2.0
     variants: tuple[str, ...] = EXPLORE_VARIANTS
     model_dir: str = "models"
+
+    def __post_init__(self) -> None:
+        check_team_size(self.robots)
+        check_link(self.comm_range_m, self.link_loss)
 
 
 def _source(variant: str, model_dir: str) -> PredictionSource | None:
@@ -55,42 +67,44 @@ def _source(variant: str, model_dir: str) -> PredictionSource | None:
 
 
 def run_explore(seed: int, variant: str, cfg: ExploreConfig) -> dict:
-    s = cfg.settings
+    """One team run with one variant; TeamPlacementError (team.py) when the team does not fit."""
+    s, n = cfg.settings, cfg.robots
     terrain, region = make_environment(seed, s)
     res = terrain.resolution_m
     clearance = clearance_to_obstacles_m(terrain.obstacle_mask, res)
     rng = np.random.default_rng([seed, 0xE8])
-    starts = _team_starts(region, res, rng, cfg.start_spread_m)
+    starts = team_starts(region, res, rng, cfg.start_spread_m, n, seed)
     lidar = s.lidar(seed)
     source = _source(variant, cfg.model_dir)
     scoring = "nearest" if source is None else "information"
-    robots = [SimRobot(k, terrain, s, lidar, clearance) for k in range(2)]
+    robots = [SimRobot(k, terrain, s, lidar, clearance) for k in range(n)]
     explorers = [Explorer(r.nav, ExplorerConfig(frontiers=FrontierConfig(scoring=scoring))) for r in robots]
-    radio = RadioNetwork([r.id for r in robots], RadioConfig(comm_range_m=cfg.comm_range_m))
-    received = {r.id: np.zeros((0, 2)) for r in robots}     # peer points each robot holds
-    shared_map: dict[str, np.ndarray | None] = {r.id: None for r in robots}
+    radio = PeerRadio([r.id for r in robots], cfg.comm_range_m, cfg.link_loss, seed)
+    map_bytes = heightmap_bytes(terrain.shape[1], terrain.shape[0])
     sent_bytes = 0
     region_cells = max(int(region.sum()), 1)
     ctl = s.control_period_s
     every = lambda period: max(1, int(round(period / ctl)))  # noqa: E731
     scan_every, map_every, pred_every = every(1.0 / s.lidar_rate_hz), every(s.map_update_period_s), \
         every(s.prediction_period_s)
-    sample_every, share_every, radio_every = every(cfg.sample_period_s), every(cfg.map_share_period_s), every(0.5)
+    sample_every, share_every, radio_every = every(cfg.sample_period_s), every(cfg.map_share_period_s), \
+        every(RADIO_PERIOD_S)
     times, coverage = [], []
     t_goal = None
     end = "time_limit"
     pred_key = {r.id: None for r in robots}
-    with SimWorld(terrain, starts, lidar, physics=PhysicsConfig()) as world:
+    fused_max = {r.id: 0 for r in robots}
+    with SimWorld(terrain, starts, lidar, physics=PhysicsConfig(), spec=s.jackal_spec()) as world:
         for step in range(int(round(cfg.time_limit_s / ctl)) + 1):
             t = world.sim_time_s
-            poses = [world.robot_pose(k) for k in range(2)]
+            poses = [world.robot_pose(k) for k in range(n)]
             for r, p in zip(robots, poses):
                 r.observe_pose(t, p.position)
             if step % scan_every == 0:
                 for r, scan in zip(robots, world.scan_all()):
                     r.fuse(scan)
             if step % sample_every == 0:
-                seen = explored_mask(robots[0].emap.known | robots[1].emap.known, res)
+                seen = explored_mask(np.logical_or.reduce([r.emap.known for r in robots]), res)
                 cov = float((seen & region).sum()) / region_cells
                 times.append(round(t, 2))
                 coverage.append(round(cov, 4))
@@ -101,17 +115,24 @@ def run_explore(seed: int, variant: str, cfg: ExploreConfig) -> dict:
                 for r in robots:
                     r.push_map()
             if source is not None and step % radio_every == 0:
-                sent_bytes += _radio_tick(radio, robots, poses, received, shared_map, variant, t,
-                                          step % share_every == 0, terrain.shape)
+                xy = [p.position[:2] for p in poses]
+                if variant == "map_share":
+                    radio.tick(t, xy, None)  # range gates only (no trajectory is given to the radio)
+                    if step % share_every == 0:
+                        sent_bytes += radio.share_maps(t, [r.emap.elevation for r in robots], map_bytes)
+                else:
+                    sent_bytes += radio.tick(t, xy, [r.traj for r in robots])
             if source is not None and step % pred_every == 0:
-                for r, peer in zip(robots, robots[::-1]):
-                    key = (r.emap.revision, len(received[r.id]), shared_map[r.id] is not None)
+                for r in robots:
+                    trajs, maps = radio.heard_trajectories(r.id), radio.heard_maps(r.id)
+                    key = (r.emap.revision, tuple(len(p) for p in trajs), tuple(m is not None for m in maps))
                     if key == pred_key[r.id]:
                         continue
                     pred_key[r.id] = key
-                    pred = source.predict(r.emap.elevation, received[r.id], shared_map[r.id])
+                    pred, n_peers = predict_from_peers(source, r.emap.elevation, trajs, maps)
                     if pred is not None:
                         r.nav.update_prediction(*pred, stamp_s=t)
+                        fused_max[r.id] = max(fused_max[r.id], n_peers)
             for r, ex, p in zip(robots, explorers, poses):
                 x, y, yaw = p.xy_yaw()
                 ex.update(x, y, t)
@@ -128,50 +149,11 @@ def run_explore(seed: int, variant: str, cfg: ExploreConfig) -> dict:
             "frontiers_reached": [ex.reached for ex in explorers],
             "frontiers_given_up": [ex.given_up for ex in explorers],
             "path_m": [round(r.distance_m, 2) for r in robots],
-            "collisions": sum(r.collisions for r in robots), "bytes": sent_bytes}
-
-
-def _radio_tick(radio: RadioNetwork, robots, poses, received, shared_map, variant: str, t: float,
-                share_now: bool, shape) -> int:
-    """One radio tick: positions and trajectories in, deliveries out; returns bytes sent."""
-    for r, p in zip(robots, poses):
-        radio.update_position(r.id, float(p.position[0]), float(p.position[1]))
-    sent = 0
-    if variant == "map_share":
-        radio.tick(t)  # range gates only (no trajectory is given to the radio)
-        if share_now and radio.in_range(robots[0].id, robots[1].id):
-            for r, peer in zip(robots, robots[::-1]):
-                shared_map[r.id] = peer.emap.elevation.copy()
-                sent += heightmap_bytes(shape[1], shape[0])
-        return sent
-    for r in robots:
-        xyz = r.traj.xyz
-        radio.update_trajectory(r.id, 0, r.traj.stamps, xyz[:, 0], xyz[:, 1])
-    for tx in radio.tick(t):
-        sent += tx.wire_bytes
-        held = received[tx.destination_robot_id]
-        pts = np.column_stack([tx.x, tx.y]).astype(np.float64)
-        end = tx.first_index + len(pts)
-        if end > len(held):
-            grown = np.full((end, 2), np.nan)
-            grown[:len(held)] = held
-            held = grown
-        held[tx.first_index:end] = pts
-        received[tx.destination_robot_id] = held  # NaN rows (gaps) are ignored by the predictors
-    return sent
-
-
-def _team_starts(region: np.ndarray, res: float, rng: np.random.Generator,
-                 spread_m: tuple[float, float]) -> np.ndarray:
-    """(2, 3) x, y, yaw: robot 1 in the region, robot 2 in the region spread_m from it."""
-    first = sample_points(region, 1, 0.0, rng, res)[0]
-    jj, ii = np.nonzero(region)
-    xy = np.column_stack([(ii + 0.5) * res, (jj + 0.5) * res])
-    d = np.hypot(xy[:, 0] - first[0], xy[:, 1] - first[1])
-    ok = np.nonzero((d >= spread_m[0]) & (d <= spread_m[1]))[0]
-    second = xy[rng.choice(ok)] if len(ok) else sample_points(region, 2, 2.0, rng, res)[1]
-    yaw = rng.uniform(-np.pi, np.pi, 2)
-    return np.array([[first[0], first[1], yaw[0]], [second[0], second[1], yaw[1]]])
+            "collisions": sum(r.collisions for r in robots), "bytes": sent_bytes,
+            "robots": n, "comm_range_m": cfg.comm_range_m, "link_loss": cfg.link_loss,
+            "peers_heard": [radio.peers_heard(r.id) for r in robots],
+            "peer_maps_heard": [radio.maps_heard(r.id) for r in robots],
+            "peers_fused_max": [fused_max[r.id] for r in robots]}
 
 
 def time_to_coverage(times: list[float], coverage: list[float], level: float) -> float:

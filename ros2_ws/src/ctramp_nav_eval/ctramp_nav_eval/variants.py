@@ -68,3 +68,10 @@ class PredictionSource:
             return None
         pred = self._predictor.predict(own, peer_traj_xy)
         return pred.height, pred.confidence
+
+    def predict_prediction(self, own: np.ndarray, peer_traj_xy: np.ndarray):
+        """The predictor's whole Prediction (height, confidence, obstacle_prob, predicted_mask) from
+        one peer's trajectory: what ctramp_inference.fusion fuses over several peers."""
+        if not self.uses_trajectory:
+            raise ValueError(f"variant {self.variant!r} does not predict from a trajectory")
+        return self._predictor.predict(own, peer_traj_xy)

@@ -1,0 +1,153 @@
+"""The analysis of the live A/B check (benchmarks/live_ab.py): the running stack's team coverage
+with and without the prediction, paired by seed (plain numpy, no rclpy).
+
+- ``coverage_at(series, t_s)``: team coverage at a sim time from (sim time, coverage) samples;
+- ``seed_row``: one seed's pair of runs and their difference (with - without);
+- ``summarize``: median paired difference with its 95 % bootstrap CI (ctramp_nav_eval.report.median_ci),
+  the Wilcoxon signed-rank p (ctramp_nav_eval.paired_stats) and the verdict: on how many seeds the
+  difference has the sign of the offline exploration result (prediction-scored frontiers explore
+  faster than nearest frontier, so +: more coverage with the prediction), and whether that is at
+  least 7 in 10 of the seeds;
+- ``markdown``: the summary a user reads.
+
+A run that failed (its stack died, its clock stalled) has no coverage: its seed has no difference,
+is left out of the median and the test, and counts as not matching the expected sign.
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from ctramp_nav_eval.paired_stats import wilcoxon_p
+from ctramp_nav_eval.report import median_ci
+
+EXPECT_SIGNS = ("+", "-")
+AGREE_TENTHS = 7          # the verdict wants the expected sign on >= 7 of every 10 seeds
+WITH, WITHOUT = "with_prediction", "without_prediction"
+
+
+def coverage_at(series: Sequence[Sequence[float]], t_s: float) -> float:
+    """Coverage at sim time t_s: that of the last sample stamped at or before t_s.
+
+    NaN when the series says nothing about t_s: empty, first sample after t_s, or last sample
+    before it (the run was not observed that long)."""
+    if not len(series):
+        return math.nan
+    s = np.asarray(series, np.float64).reshape(-1, 2)
+    s = s[np.argsort(s[:, 0], kind="stable")]
+    if s[-1, 0] < t_s:
+        return math.nan
+    k = int(np.searchsorted(s[:, 0], t_s, side="right")) - 1
+    return float(s[k, 1]) if k >= 0 else math.nan
+
+
+def _finite(x) -> bool:
+    return x is not None and math.isfinite(x)
+
+
+def seed_row(seed: int, with_run: dict, without_run: dict) -> dict:
+    """One seed: both runs (each with 'coverage', None when it failed) and the difference."""
+    a, b = with_run.get("coverage"), without_run.get("coverage")
+    return {"seed": seed, WITH: with_run, WITHOUT: without_run,
+            "difference": a - b if _finite(a) and _finite(b) else None}
+
+
+def sign_matches(differences: Sequence[float | None], expect_sign: str) -> int:
+    """How many differences have the expected sign (a zero or a missing one never does)."""
+    if expect_sign not in EXPECT_SIGNS:
+        raise ValueError(f"expect_sign must be one of {EXPECT_SIGNS}, got {expect_sign!r}")
+    sign = 1.0 if expect_sign == "+" else -1.0
+    return sum(1 for d in differences if _finite(d) and sign * d > 0.0)
+
+
+def needed_matches(n_seeds: int) -> int:
+    """Seeds that must have the expected sign: 7 of 10, in integers (0.7 * 10 is not 7 in floats)."""
+    return (AGREE_TENTHS * n_seeds + 9) // 10
+
+
+def summarize(rows: list[dict], expect_sign: str = "+") -> dict:
+    """The paired summary over seed rows (seed_row)."""
+    diffs = [r["difference"] for r in rows]
+    ok = [d for d in diffs if _finite(d)]
+    med, lo, hi, n = median_ci(ok)
+    p = wilcoxon_p(ok) if ok else math.nan
+    matches, needed = sign_matches(diffs, expect_sign), needed_matches(len(rows))
+    return {"n_seeds": len(rows), "n_paired": n, "failed_seeds": [r["seed"] for r in rows if not _finite(r["difference"])],
+            "median_difference": _json(med), "ci95": [_json(lo), _json(hi)], "wilcoxon_p": _json(p),
+            "expect_sign": expect_sign, "sign_matches": matches, "needed": needed, "agrees": matches >= needed}
+
+
+def _json(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _pct(x: float | None, signed: bool = False) -> str:
+    return "-" if x is None else (f"{100 * x:+.1f}" if signed else f"{100 * x:.1f}")
+
+
+def _num(x: float | None, fmt: str) -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def mapping_lag_s(rows: list[dict]) -> float | None:
+    """Median over seeds of how much later (sim s) every robot was mapping with the prediction than without."""
+    lags = [r[WITH]["team_mapping_from_s"] - r[WITHOUT]["team_mapping_from_s"] for r in rows
+            if _finite(r[WITH].get("team_mapping_from_s")) and _finite(r[WITHOUT].get("team_mapping_from_s"))]
+    return float(np.median(lags)) if lags else None
+
+
+def verdict_line(summary: dict, at_s: float) -> str:
+    word = "higher" if summary["expect_sign"] == "+" else "lower"
+    n, m, need = summary["n_seeds"], summary["sign_matches"], summary["needed"]
+    failed = len(summary["failed_seeds"])
+    return (f"Verdict: team coverage at {at_s:g} s is {word} with the prediction on {m} of {n} seeds"
+            + (f" ({failed} failed, counted as not matching)" if failed else "")
+            + f"; the offline exploration result (prediction-scored frontiers explore faster than nearest "
+            f"frontier) expects {summary['expect_sign']}; needed >= {need} of {n}: "
+            + ("**agrees**" if summary["agrees"] else "**does not agree**"))
+
+
+def _run_note(run: dict) -> str:
+    return run.get("error") or run.get("note") or ""
+
+
+def markdown(result: dict) -> str:
+    """The report: what ran, the per-seed table, the paired summary and the verdict."""
+    at_s, s = result["at_s"], result["summary"]
+    lines = [f"# Live A/B: team coverage at {at_s:g} s of sim time, with and without the prediction", "",
+             f"`{result['command']}`", "",
+             f"{result['robots']} robots, `run_stack.py --task explore`, seeds {result['seeds'][0]}..{result['seeds'][-1]} "
+             f"(never used in training); commit {result['commit']}; CPU {result['cpu']}, {result['cores']} cores, "
+             f"load average {result['load_start']:.1f} at the start. Without the prediction (`--no-inference`) the "
+             "explorer scores frontiers as nearest frontier. Coverage: the team's, as run_stack's status line "
+             "shows it (ctramp_stack.status), from the robots' /robotN/map.", "",
+             "| seed | coverage with [%] | without [%] | difference [points] | RTF with / without | "
+             "all robots mapping from [sim s] with / without | wall with / without [s] | note |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in result["rows"]:
+        a, b = r[WITH], r[WITHOUT]
+        note = "; ".join(f"{k}: {_run_note(x)}" for k, x in (("with", a), ("without", b)) if _run_note(x))
+        lines.append(f"| {r['seed']} | {_pct(a.get('coverage'))} | {_pct(b.get('coverage'))} | "
+                     f"{_pct(r['difference'], signed=True)} | {_num(a.get('rtf'), '.2f')} / {_num(b.get('rtf'), '.2f')} | "
+                     f"{_num(a.get('team_mapping_from_s'), '.1f')} / {_num(b.get('team_mapping_from_s'), '.1f')} | "
+                     f"{_num(a.get('wall_s'), '.0f')} / {_num(b.get('wall_s'), '.0f')} | {note} |")
+    lo, hi = s["ci95"]
+    ci = f" [95% CI {_pct(lo, True)}, {_pct(hi, True)}]" if lo is not None else ""
+    p = s["wilcoxon_p"]
+    lines += ["", f"Median paired difference (with - without) over {s['n_paired']} seeds: "
+              f"{_pct(s['median_difference'], True)} points{ci}; Wilcoxon signed-rank p "
+              f"{'-' if p is None else f'{p:.2g}'}.", ""]
+    slow = [f"{r['seed']} {k}" for r in result["rows"] for k, x in (("with", r[WITH]), ("without", r[WITHOUT]))
+            if _finite(x.get("rtf")) and x["rtf"] < 0.9]
+    if slow:
+        lines += [f"Runs below RTF 0.9 ({', '.join(slow)}): the machine did not keep up, so predictions came "
+                  "later in sim time there.", ""]
+    lag = mapping_lag_s(result["rows"])
+    if lag is not None and lag >= 1.0:
+        lines += [f"With the prediction the robots' first maps came a median {lag:.1f} s of sim time later: the "
+                  "sim clock runs from the start, while the robots' processes also load the model. That head start "
+                  "of the runs without it is part of the difference.", ""]
+    lines += [verdict_line(s, at_s), ""]
+    return "\n".join(lines)
