@@ -13,11 +13,15 @@ world and robots; which goes first alternates from seed to seed. The stack gets
 The team coverage is the one run_stack's status line shows (ctramp_stack.status: the union of
 the robots' /robotN/map, gap-closed), computed here by the same monitor subscribed from this
 process (rclpy, DDS on this host, its own ROS_DOMAIN_ID), sampled after every map and stamped with
-that map's sim time. A run ends as soon as every robot's map stamped at or after --at-s has
-arrived (or --at-s + 5 s of sim time have passed): it is bounded in sim time, not wall time. A
-run whose stack exits early, whose /clock stops for --stall-s or does not start within
---startup-s of wall time gets an error row, never a number; one whose robots all ran out of
-reachable frontiers keeps its last coverage.
+that map's sim time. It is read at --at-s seconds of driving: with --align mapping (the default)
+from the sim time at which every robot of that run was mapping (its last robot's first map), so
+both runs of a pair are compared over the same driving time whatever their start-up took; with
+--align clock at --at-s of sim time, start-up included. A run ends as soon as every robot's map
+stamped at or after that time has arrived (or 5 s of sim time later): it is bounded in sim time,
+not wall time. A run whose stack exits early, whose /clock stops for --stall-s or does not start
+within --startup-s of wall time, or one of whose robots has no map by --at-s + 5 s of sim time,
+gets an error row, never a number; one whose robots all ran out of reachable frontiers keeps its
+last coverage.
 
 Writes <out>/live_ab.json (per seed: coverage with and without, difference, RTF, wall time and
 CPU of each run, its coverage series) and <out>/live_ab.md (per-seed table, median paired
@@ -40,7 +44,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))   # ctramp_stack lives beside run_stack.py
 
-from ctramp_nav_eval.live_ab import EXPECT_SIGNS, WITH, WITHOUT, coverage_at, markdown, seed_row, summarize  # noqa: E402
+from ctramp_nav_eval.live_ab import (ALIGN_FROM, ALIGNS, EXPECT_SIGNS, WITH, WITHOUT, coverage_at, markdown,  # noqa: E402
+                                     seed_row, summarize)
 from ctramp_stack.stack_process import StackProcess, cpu_model, stack_env, tree_cpu_seconds  # noqa: E402
 
 TEST_SEEDS_FROM = 1_000_000      # seeds below are (or may be) training environments
@@ -56,7 +61,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--first-seed", type=int, default=TEST_SEEDS_FROM,
                    help=f"first seed, >= {TEST_SEEDS_FROM:,} (default {TEST_SEEDS_FROM})")
     p.add_argument("--robots", type=int, default=2, help="robots, 1..6 (default 2)")
-    p.add_argument("--at-s", type=float, default=150.0, help="read the coverage at this sim time [s] (default 150)")
+    p.add_argument("--at-s", type=float, default=150.0,
+                   help="read the coverage after this much sim time [s] (default 150; see --align)")
+    p.add_argument("--align", choices=ALIGNS, default="mapping",
+                   help="count --at-s from when every robot of the run was mapping (mapping, the default: "
+                        "equal driving time) or from the sim clock's start (clock, start-up included)")
     p.add_argument("--expect-sign", choices=EXPECT_SIGNS, default="+",
                    help="sign of (with - without) the offline exploration result predicts (default +)")
     p.add_argument("--model-dir", type=Path, default=ROOT / "models", help="trained weights (default models/)")
@@ -98,15 +107,25 @@ class RunWatch:
     at_s: float
     stall_s: float
     startup_s: float
+    align: str = "mapping"                              # ALIGNS: what --at-s counts from
+    mapping_from_s: float | None = None                 # sim time from which every robot was mapping
     first_clock: tuple[float, float] | None = None      # (wall, sim) of the first /clock seen
     last_clock: tuple[float, float] | None = None
     advanced_wall_s: float = 0.0                        # wall time the sim clock last moved
     outcome: str = ""                                   # "", "done", "ended" or "error"
     detail: str = ""
 
+    def read_at_s(self) -> float | None:
+        """Sim time the coverage is read at; None while, with align 'mapping', a robot has no map yet."""
+        if self.align == "clock":
+            return self.at_s
+        return None if self.mapping_from_s is None else self.mapping_from_s + self.at_s
+
     def update(self, wall_s: float, sim_s: float | None, map_stamps_s: dict[str, float],
-               exit_code: int | None, output: list[str]) -> str:
-        """The outcome now ('' while the run goes on)."""
+               exit_code: int | None, output: list[str], mapping_from_s: float | None = None) -> str:
+        """The outcome now ('' while the run goes on); mapping_from_s: see CoverageProbe.mapping_from_s."""
+        if mapping_from_s is not None and self.mapping_from_s is None:
+            self.mapping_from_s = mapping_from_s
         if sim_s is not None:
             if self.first_clock is None:
                 self.first_clock, self.advanced_wall_s = (wall_s, sim_s), wall_s
@@ -119,7 +138,8 @@ class RunWatch:
             if exit_code == 0 and ended:
                 return self._end("ended", f"exploration ended {when}: {ended}")
             why = next((ln for ln in reversed(output) if "error" in ln.lower()), "")
-            return self._end("error", f"run_stack exited with code {exit_code} {when}, before {self.at_s:g} s"
+            until = f"{self.at_s:g} s" + (" of mapping" if self.align == "mapping" else "")
+            return self._end("error", f"run_stack exited with code {exit_code} {when}, before {until}"
                              + (f": {why.strip()[:300]}" if why else ""))
         if sim_s is None:
             if wall_s > self.startup_s:
@@ -127,9 +147,14 @@ class RunWatch:
             return ""
         if wall_s - self.advanced_wall_s > self.stall_s:
             return self._end("error", f"sim time stalled at {sim_s:.1f} s for {self.stall_s:g} s of wall time")
-        if sim_s < self.at_s:
+        read_at = self.read_at_s()
+        if read_at is None:     # a robot is not mapping yet; it must be by the clock alignment's deadline
+            if sim_s < self.at_s + AFTER_GRACE_S:
+                return ""
+            read_at = self.at_s
+        if sim_s < read_at:
             return ""
-        if all(map_stamps_s.get(r, -1.0) >= self.at_s for r in self.robots) or sim_s >= self.at_s + AFTER_GRACE_S:
+        if all(map_stamps_s.get(r, -1.0) >= read_at for r in self.robots) or sim_s >= read_at + AFTER_GRACE_S:
             silent = [r for r in self.robots if r not in map_stamps_s]
             if silent:
                 return self._end("error", f"no /{'/map, /'.join(silent)}/map by sim {sim_s:.1f} s")
@@ -156,16 +181,22 @@ def coverage_probe(robots: int):
             super().__init__(robots, use_sim_time=True, node_name="live_ab_coverage")
             self.series: list[tuple[float, float]] = []
             self.map_stamps_s: dict[str, float] = {}
-            self.first_map_clock_s: dict[str, float | None] = {}   # sim clock when each robot's first map came
+            self.first_map_clock_s: dict[str, float] = {}   # sim clock when each robot's first map came
 
         def _on_map(self, robot, msg) -> None:
             super()._on_map(robot, msg)
             stamp_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
             self.map_stamps_s[robot] = stamp_s
-            self.first_map_clock_s.setdefault(robot, self.sim_time_s)
+            self.first_map_clock_s.setdefault(robot, stamp_s if self.sim_time_s is None else self.sim_time_s)
             cov = self.team_coverage()
             if cov is not None:
                 self.series.append((stamp_s, cov))
+
+        def mapping_from_s(self) -> float | None:
+            """Sim time from which every robot was mapping (its last robot's first map came); None before."""
+            if len(self.first_map_clock_s) < robots:
+                return None
+            return max(self.first_map_clock_s.values())
 
     return CoverageProbe()
 
@@ -179,7 +210,7 @@ def run_variant(args: argparse.Namespace, seed: int, prediction: bool, log_dir: 
             "--model-dir", str(args.model_dir), "--log-dir", str(log_dir / name),
             *([] if prediction else ["--no-inference"]), *args.stack_arg]
     robots = [f"robot{k}" for k in range(1, args.robots + 1)]
-    watch = RunWatch(robots, args.at_s, args.stall_s, args.startup_s)
+    watch = RunWatch(robots, args.at_s, args.stall_s, args.startup_s, align=args.align)
     log_dir.mkdir(parents=True, exist_ok=True)
     probe = coverage_probe(args.robots)
     t0 = time.monotonic()
@@ -190,7 +221,8 @@ def run_variant(args: argparse.Namespace, seed: int, prediction: bool, log_dir: 
         raise
     cpu_s = math.nan
     try:
-        while not watch.update(time.monotonic() - t0, probe.sim_time_s, probe.map_stamps_s, stack.poll(), stack.lines):
+        while not watch.update(time.monotonic() - t0, probe.sim_time_s, probe.map_stamps_s, stack.poll(), stack.lines,
+                               probe.mapping_from_s()):
             probe.spin_some(0.1)
         cov_now = probe.team_coverage()
         if watch.outcome == "done" and cov_now is not None:
@@ -202,8 +234,9 @@ def run_variant(args: argparse.Namespace, seed: int, prediction: bool, log_dir: 
         probe.close()
     wall_s = time.monotonic() - t0
     series = sorted(probe.series)
-    if watch.outcome == "done":
-        cov = coverage_at(series, args.at_s)
+    read_at = watch.read_at_s()
+    if watch.outcome == "done" and read_at is not None:
+        cov = coverage_at(series, read_at)
     elif watch.outcome == "ended" and series:
         cov = series[-1][1]    # the robots stopped: the coverage holds
     else:
@@ -211,12 +244,11 @@ def run_variant(args: argparse.Namespace, seed: int, prediction: bool, log_dir: 
     error = watch.detail if watch.outcome == "error" else ("" if math.isfinite(cov) else "no coverage sample")
     rtf = watch.rtf()
     sim_s = watch.last_clock[1] if watch.last_clock else None
-    first = list(probe.first_map_clock_s.values())
-    mapped_s = max(first) if len(first) == args.robots and None not in first else None
     return {"prediction": prediction, "coverage": cov if math.isfinite(cov) else None, "error": error or None,
             "note": watch.detail if watch.outcome == "ended" else None, "exit_code": code,
             "config_error": code == 2 and watch.outcome == "error",
-            "rtf": rtf, "wall_s": wall_s, "sim_end_s": sim_s, "team_mapping_from_s": mapped_s,
+            "rtf": rtf, "wall_s": wall_s, "sim_end_s": sim_s, "team_mapping_from_s": probe.mapping_from_s(),
+            "read_at_s": read_at if watch.outcome == "done" else None,
             "startup_s": watch.first_clock[0] if watch.first_clock else None,
             "cpu_s": cpu_s if math.isfinite(cpu_s) else None,
             "restarts": sum("[run_stack] restarting" in ln for ln in stack.lines),
@@ -243,11 +275,11 @@ def main(argv: list[str] | None = None) -> int:
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     result = {"command": shlex.join(["benchmarks/live_ab.py", *(sys.argv[1:] if argv is None else argv)]),
               "cpu": cpu_model(), "cores": os.cpu_count(), "load_start": os.getloadavg()[0],
-              "commit": _commit(), "robots": args.robots, "at_s": args.at_s, "seeds": seeds,
+              "commit": _commit(), "robots": args.robots, "at_s": args.at_s, "align": args.align, "seeds": seeds,
               "model_dir": str(args.model_dir), "stack_args": args.stack_arg, "rows": []}
     print(f"CPU: {result['cpu']}, {result['cores']} cores; load average at start "
           f"{' '.join(f'{x:.1f}' for x in os.getloadavg())}; {len(seeds)} seeds x 2 runs of {args.robots} robots "
-          f"to {args.at_s:g} s of sim time; ROS_DOMAIN_ID={args.domain_id}", flush=True)
+          f"to {args.at_s:g} s of sim time {ALIGN_FROM[args.align]}; ROS_DOMAIN_ID={args.domain_id}", flush=True)
     code = 0
     for i, seed in enumerate(seeds):
         runs = {}

@@ -7,7 +7,9 @@ the same in every mode.
 
 - none:  one process per node (the layout before composition);
 - robot: per robot one process ``robotN`` holding its mapping, navigator and inference nodes;
-  the sim and the relay stay processes of their own;
+  the sim and the relay stay processes of their own. The inference node is built in the
+  background (BACKGROUND_NODES): the mapping and navigator run while it imports torch and loads
+  its model, so a robot with the prediction starts as early in sim time as one without;
 - all:   one process ``stack`` holding every node (the recorder, a tool, stays apart).
 
 A composed process is restartable only if every node in it is; when it exits, the supervisor
@@ -37,6 +39,9 @@ NODE_CLASSES: dict[str, tuple[str, tuple[str, ...]]] = {
     "ctramp_inference.inference_node": ("InferenceNode", ("ctramp_inference.predictor:ModelLoadError",)),
     "ctramp_relay.relay_node": ("RelayNode", ()),
 }
+# built on the container's loader thread while the process's other nodes already spin: torch and
+# the model take seconds, and a robot's mapping and navigator must not start later in sim time for it
+BACKGROUND_NODES = frozenset({"ctramp_inference.inference_node"})
 
 
 def _node_item(spec) -> dict | None:
@@ -45,7 +50,8 @@ def _node_item(spec) -> dict | None:
     if len(argv) < 3 or argv[1] != "-m" or argv[2] not in NODE_CLASSES:
         return None
     cls, errors = NODE_CLASSES[argv[2]]
-    return {"name": spec.name, "factory": f"{argv[2]}:{cls}", "config_errors": list(errors), "args": argv[3:]}
+    return {"name": spec.name, "factory": f"{argv[2]}:{cls}", "config_errors": list(errors),
+            "background": argv[2] in BACKGROUND_NODES, "args": argv[3:]}
 
 
 def _group_key(name: str, mode: str) -> str | None:

@@ -26,6 +26,19 @@ def test_unknown_compose_mode_exits_2_naming_the_choices() -> None:
     assert "invalid choice: 'threads'" in proc.stderr and "'none', 'robot', 'all'" in proc.stderr, proc.stderr
 
 
+def test_a_robot_process_builds_its_inference_node_in_the_background() -> None:
+    import run_stack
+    from ctramp_stack.compose import compose
+    from ctramp_stack.supervisor import build_specs
+
+    for mode, process in (("robot", "robot1"), ("all", "stack")):
+        spec = next(s for s in compose(build_specs(run_stack.parse_args(["--robots", "2"])), mode) if s.name == process)
+        items = json.loads(spec.argv[spec.argv.index("--spec") + 1])
+        background = [item["name"] for item in items if item["background"]]
+        assert background == [i["name"] for i in items if i["name"].startswith("inference.")], items
+        assert background and items[0]["name"] not in background   # the others start at once
+
+
 PROCESSES = {"none": ["sim", *(f"{n}.robot{k}" for k in (1, 2) for n in ("mapping", "navigator", "inference")),
                       "relay"],
              "robot": ["sim", "robot1", "robot2", "relay"],

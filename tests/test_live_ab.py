@@ -35,6 +35,7 @@ def _bench():
     (["--startup-s", "inf"], "--startup-s must be > 0 s"),
     (["--domain-id", "300"], "--domain-id must be 0..101, got 300"),
     (["--expect-sign", "up"], "--expect-sign: invalid choice: 'up'"),
+    (["--align", "wall"], "--align: invalid choice: 'wall'"),
     (["--stack-arg=--seed=3"], "--stack-arg --seed=3: this benchmark sets --seed itself"),
     (["--stack-arg=--no-inference"], "sets --no-inference itself"),
 ])
@@ -51,15 +52,16 @@ def test_the_script_exits_2_on_a_bad_option() -> None:
     assert proc.returncode == 2 and "--at-s must be > 0 s, got 0" in proc.stderr, proc.stderr
 
 
-def test_defaults_are_ten_unseen_seeds_two_robots_150_s_expecting_plus() -> None:
+def test_defaults_are_ten_unseen_seeds_two_robots_150_s_of_mapping_expecting_plus() -> None:
     args = _bench().parse_args([])
     assert (args.seeds, args.first_seed, args.robots, args.at_s, args.expect_sign) == (10, 1_000_000, 2, 150.0, "+")
+    assert args.align == "mapping" and _bench().parse_args(["--align", "clock"]).align == "clock"
     assert 0 <= args.domain_id <= 101
 
 
 def _watch(**kw):
     b = _bench()
-    cfg = dict(robots=["robot1", "robot2"], at_s=20.0, stall_s=30.0, startup_s=60.0) | kw
+    cfg = dict(robots=["robot1", "robot2"], at_s=20.0, stall_s=30.0, startup_s=60.0, align="clock") | kw
     return b.RunWatch(**cfg)
 
 
@@ -105,6 +107,31 @@ def test_watch_errors_name_what_went_wrong() -> None:
     assert w.detail.startswith("run_stack exited with code 1 at sim 3.5 s, before 20 s") and "error: sim exited" in w.detail
 
 
+def test_watch_aligned_on_mapping_reads_at_s_after_the_last_robot_started_mapping() -> None:
+    w = _watch(align="mapping")
+    assert w.read_at_s() is None
+    assert w.update(1.0, 0.5, {}, None, []) == ""
+    assert w.update(3.0, 2.0, {"robot1": 1.5}, None, []) == ""                  # robot2 still loading
+    assert w.update(9.0, 7.2, {"robot1": 7.0, "robot2": 7.1}, None, [], 7.2) == ""
+    assert w.read_at_s() == pytest.approx(27.2) and w.mapping_from_s == 7.2
+    assert w.update(30.0, 26.0, {"robot1": 25.9, "robot2": 25.9}, None, [], 7.2) == ""   # the clock's 20 s are past
+    assert w.update(31.0, 27.3, {"robot1": 27.3, "robot2": 27.2}, None, [], 7.2) == "done"
+    w.update(32.0, 28.0, {"robot1": 28.0, "robot2": 28.0}, None, [], 9.9)
+    assert w.read_at_s() == pytest.approx(27.2)     # the first time every robot was mapping holds
+
+
+def test_watch_aligned_on_mapping_still_wants_every_robot_mapping_by_the_clock_deadline() -> None:
+    w = _watch(align="mapping")
+    w.update(1.0, 0.5, {}, None, [])
+    assert w.update(20.0, 24.9, {"robot1": 24.5}, None, []) == ""
+    assert w.update(21.0, 25.0, {"robot1": 24.9}, None, []) == "error"
+    assert w.detail == "no /robot2/map by sim 25.0 s"
+
+    w = _watch(align="mapping")
+    assert w.update(3.0, 4.0, {}, 1, ["[run_stack] error: robot1 exited with code 1"]) == "error"
+    assert w.detail.startswith("run_stack exited with code 1 at sim 4.0 s, before 20 s of mapping: ")
+
+
 def test_watch_keeps_a_run_whose_robots_ran_out_of_frontiers() -> None:
     w = _watch()
     w.update(1.0, 3.0, {}, None, [])
@@ -148,18 +175,21 @@ def test_one_seed_pair_end_to_end(tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert "CPU: " in proc.stdout.splitlines()[0]
     result = json.loads((out / "live_ab.json").read_text())
-    assert result["seeds"] == [1_000_000] and len(result["rows"]) == 1
+    assert result["seeds"] == [1_000_000] and len(result["rows"]) == 1 and result["align"] == "mapping"
     row = result["rows"][0]
     for key in ("with_prediction", "without_prediction"):
         run = row[key]
         assert run["error"] is None, run
         assert 0.0 < run["coverage"] <= 1.0 and run["rtf"] > 0.0 and run["wall_s"] > 0.0
-        assert run["sim_end_s"] >= 15.0 and run["team_mapping_from_s"] is not None
+        assert run["team_mapping_from_s"] is not None     # --align mapping: 15 s of driving for both
+        assert run["read_at_s"] == pytest.approx(run["team_mapping_from_s"] + 15.0)
+        assert run["sim_end_s"] >= run["read_at_s"]
         times = [t for t, _ in run["series"]]
-        assert times == sorted(times) and times[-1] >= 15.0
+        assert times == sorted(times) and times[-1] >= run["read_at_s"]
         assert (out / "logs" / Path(run["log"]).name).is_file()
     assert row["difference"] == pytest.approx(row["with_prediction"]["coverage"] - row["without_prediction"]["coverage"])
     text = (out / "live_ab.md").read_text()
-    assert "| 1000000 |" in text and "Verdict: team coverage at 15 s is higher with the prediction on" in text
+    assert "| 1000000 |" in text
+    assert "Verdict: team coverage 15 s after every robot was mapping is higher with the prediction on" in text
     assert "needed >= 1 of 1" in text
     assert not _left_behind(str(tmp_path)), "stack processes left running"

@@ -4,7 +4,7 @@
         {"name": "mapping.robot1", "factory": "ctramp_mapping.mapping_node:MappingNode",
          "args": ["--ros-args", "-r", "__ns:=/robot1", "-p", "robot_id:=robot1"]},
         {"name": "inference.robot1", "factory": "ctramp_inference.inference_node:InferenceNode",
-         "config_errors": ["ctramp_inference.predictor:ModelLoadError"],
+         "config_errors": ["ctramp_inference.predictor:ModelLoadError"], "background": true,
          "args": ["--ros-args", "-r", "__ns:=/robot1", "-p", "robot_id:=robot1"]}]'
 
 Each node gets exactly the ROS arguments it would get as its own process, as the node's own
@@ -13,15 +13,23 @@ Each node gets exactly the ROS arguments it would get as its own process, as the
 classes are used as they are (they take ``**kwargs`` for Node).
 
 --spec is a JSON list (or ``@file.json``) of {"name", "factory": "module:Class",
-"config_errors": ["module:Exception", ...] (optional), "args": [...]}. Exit codes and the
-failure policy are those of ctramp_common.node_runtime.run_nodes: a callback that raises is
-reported with its node's name and the whole process stops (exit 1) for the supervisor to restart.
+"config_errors": ["module:Exception", ...] (optional), "background": bool (optional), "args": [...]}.
+Exit codes and the failure policy are those of ctramp_common.node_runtime.run_nodes: a callback
+that raises is reported with its node's name and the whole process stops (exit 1) for the
+supervisor to restart.
+
+Modules are imported and nodes built in spec order before the executor spins, except for
+``"background": true`` items: their modules (factory and config_errors) are imported and their
+nodes built on a loader thread while the others already run (ctramp_common.node_loader; the
+inference node: torch and the model take seconds). Such an item's module is only checked to exist
+up front; a factory or exception name it lacks is a configuration error when it loads (exit 2).
 """
 from __future__ import annotations
 
 import argparse
 import functools
 import importlib
+import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -45,17 +53,49 @@ def entries_from_spec(spec: list[dict]) -> list[NodeEntry]:
     for k, item in enumerate(spec):
         if not isinstance(item, dict) or not {"name", "factory"} <= item.keys():
             raise ValueError(f"--spec item {k} needs 'name' and 'factory', got {item!r}")
-        unknown = item.keys() - {"name", "factory", "config_errors", "args"}
+        unknown = item.keys() - {"name", "factory", "config_errors", "background", "args"}
         if unknown:
             raise ValueError(f"--spec item {item['name']!r}: unknown keys {sorted(unknown)}")
-        try:
-            cls = load_object(item["factory"])
-            errors = tuple(load_object(e) for e in item.get("config_errors", []))
-        except (ImportError, AttributeError, ValueError) as exc:
-            raise ValueError(f"--spec item {item['name']!r}: {exc}") from exc
+        if not isinstance(item.get("background", False), bool):
+            raise ValueError(f"--spec item {item['name']!r}: 'background' must be true or false")
+        name, paths = item["name"], [item["factory"], *item.get("config_errors", [])]
         args = [str(a) for a in item.get("args", [])]
-        entries.append(NodeEntry(item["name"], functools.partial(cls, cli_args=args), errors))
+        if item.get("background", False):
+            for path in paths:
+                check_module(name, path)
+            entries.append(NodeEntry(name, functools.partial(build_node, name, item["factory"], args),
+                                     functools.partial(load_objects, name, paths[1:]), background=True))
+            continue
+        cls, *errors = load_objects(name, paths)
+        entries.append(NodeEntry(name, functools.partial(cls, cli_args=args), tuple(errors)))
     return entries
+
+
+def load_objects(name: str, paths: list[str]) -> tuple:
+    """The objects named ``module:Name``; ValueError naming the --spec item on failure."""
+    try:
+        return tuple(load_object(path) for path in paths)
+    except (ImportError, AttributeError, ValueError) as exc:
+        raise ValueError(f"--spec item {name!r}: {exc}") from exc
+
+
+def build_node(name: str, factory: str, args: list[str]) -> object:
+    """Import factory's module (on the loader thread) and build the node with its ROS arguments."""
+    cls, = load_objects(name, [factory])
+    return cls(cli_args=args)
+
+
+def check_module(name: str, path: str) -> None:
+    """ValueError unless ``module:Name`` is well formed and its module can be found (not imported:
+    only its parent packages are)."""
+    module, sep, attr = path.partition(":")
+    try:
+        if not sep or not module or not attr:
+            raise ValueError(f"expected 'module:Name', got {path!r}")
+        if importlib.util.find_spec(module) is None:
+            raise ModuleNotFoundError(f"No module named {module!r}")
+    except (ImportError, ValueError) as exc:
+        raise ValueError(f"--spec item {name!r}: {exc}") from exc
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -71,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError) as exc:  # json.JSONDecodeError is a ValueError
         print(f"[{args.name}] error: {exc}", file=sys.stderr, flush=True)
         return CONFIG_ERROR_EXIT
-    except KeyboardInterrupt:  # SIGINT while importing the node modules (torch takes seconds): a clean stop
+    except KeyboardInterrupt:  # SIGINT while importing the (foreground) node modules: a clean stop
         return 0
     return run_nodes(entries, args=None, process_name=args.name, share_clock=not args.separate_clocks)
 

@@ -26,7 +26,6 @@ import signal
 import sys
 import threading
 import traceback
-from dataclasses import dataclass
 from typing import Callable
 
 import rclpy
@@ -37,17 +36,13 @@ from rclpy.signals import SignalHandlerOptions
 
 from ctramp_common.constants import DEFAULT_EXECUTOR, EXECUTOR_ENV, EXECUTORS
 from ctramp_common.node_help import help_requested, node_help
+from ctramp_common.node_loader import BackgroundLoader, LoadFailure, NodeEntry
 
 CONFIG_ERROR_EXIT = 2
-
-
-@dataclass(frozen=True)
-class NodeEntry:
-    """One node of a process: a display name (e.g. ``mapping.robot1``), how to build it, and
-    the exceptions that mean "bad configuration" when the factory raises them."""
-    name: str
-    factory: Callable[[], Node]
-    config_errors: tuple[type[BaseException], ...] = ()
+CONFIG_ERRORS = (ValueError, ParameterException, FileNotFoundError)   # from any node's construction
+# at a stop, how long a node still loading may take to finish (ctramp_common.node_loader); short, for
+# run_stack sends SIGTERM 1.5 s and SIGKILL 2.5 s after SIGINT (ctramp_stack.supervisor.stop_all)
+LOADER_STOP_WAIT_S = 0.25
 
 
 def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None,
@@ -84,6 +79,12 @@ def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_n
     nodes already built are destroyed); 1: a callback raised. Policy for the last case: the
     exception is reported with the name of the node whose callback raised, then the whole
     process stops (every node's on_shutdown runs) so that the supervisor restarts it as a whole.
+
+    Entries marked ``background`` are imported and built on a loader thread, in order, while the
+    executor already spins the others (ctramp_common.node_loader): a robot's mapping and
+    navigator do not wait for its inference node's torch import and model load. A configuration
+    error there still exits 2, any other exception 1, after the running nodes' on_shutdown; a stop
+    while one loads stops the running nodes and ends the process without waiting for the load.
     """
     process_name = process_name or (entries[0].name if len(entries) == 1 else "container")
     try:
@@ -99,24 +100,49 @@ def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_n
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
-    nodes: list[tuple[str, Node]] = []
+    built: list[tuple[str, Node]] = []
     for entry in entries:
+        if stop.is_set():   # stopped while building: the nodes built are stopped below, no more are built
+            break
+        if entry.background:
+            continue
+        errors = CONFIG_ERRORS
         try:
-            nodes.append((entry.name, entry.factory()))
-        except (ValueError, ParameterException, FileNotFoundError, *entry.config_errors) as exc:
+            errors += entry.resolved_config_errors()
+            built.append((entry.name, entry.factory()))
+        except BaseException as exc:
+            if not isinstance(exc, errors):
+                raise
             print(f"[{entry.name}] error: {exc}", file=sys.stderr, flush=True)
-            for _, node in nodes:
+            for _, node in built:
                 node.destroy_node()
             rclpy.try_shutdown()
             return CONFIG_ERROR_EXIT
-    if share_clock:
-        share_clock_subscription([node for _, node in nodes])
+    sharer = ClockSharer() if share_clock else None
     executor = make_executor(kind)
-    for _, node in nodes:
+    nodes: list[tuple[str, Node]] = []   # on the executor, in the order they joined
+
+    def join(name: str, node: Node) -> None:   # on this (the spinning) thread only
+        nodes.append((name, node))
+        if sharer is not None:
+            sharer.add(node)
         executor.add_node(node)
+
+    for name, node in built:
+        join(name, node)
+    loader = BackgroundLoader([e for e in entries if e.background], CONFIG_ERRORS)
+    if not stop.is_set():
+        loader.start()
     code = 0
     try:
         while not stop.is_set() and rclpy.ok():
+            for item in loader.take():
+                if isinstance(item, LoadFailure):
+                    code = report_load_failure(item, process_name, nodes)
+                else:
+                    join(*item)
+            if code:
+                break
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -129,6 +155,7 @@ def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_n
               + "".join(traceback.format_exception(exc)), file=sys.stderr, flush=True)
         code = 1
     finally:
+        loader.cancel()
         for name, node in nodes:
             hook = getattr(node, "on_shutdown", None)
             if hook is not None:
@@ -137,10 +164,31 @@ def run_nodes(entries: list[NodeEntry], args: list[str] | None = None, process_n
                 except Exception as exc:  # noqa: BLE001 - shutdown must go on
                     print(f"[{name}] on_shutdown failed: {exc}", file=sys.stderr, flush=True)
         executor.shutdown(timeout_sec=1.0)
-        for _, node in nodes:
+        loaded = loader.wait(LOADER_STOP_WAIT_S)
+        never_joined = [item[1] for item in loader.take() if not isinstance(item, LoadFailure)]
+        for node in [node for _, node in nodes] + never_joined:
             node.destroy_node()
+        if not loaded:
+            # a node is still importing or loading (seconds, not interruptible): this process's
+            # nodes are stopped, so end it now rather than wait, and never with a thread in C++
+            # code at interpreter exit (ctramp_common.node_loader)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)
         rclpy.try_shutdown()
     return code
+
+
+def report_load_failure(failure: LoadFailure, process_name: str, nodes: list[tuple[str, Node]]) -> int:
+    """Print why a background node could not be built; the exit code (2: configuration, 1: fault)."""
+    if failure.config_error:
+        print(f"[{failure.name}] error: {failure.error}", file=sys.stderr, flush=True)
+        return CONFIG_ERROR_EXIT
+    stopping = f" in {process_name} (stopping its nodes: {', '.join(n for n, _ in nodes)})" if nodes else ""
+    print(f"[{process_name}] error: building node {failure.name}{stopping} raised "
+          f"{type(failure.error).__name__}: {failure.error}\n" + "".join(traceback.format_exception(failure.error)),
+          file=sys.stderr, flush=True)
+    return 1
 
 
 def executor_kind() -> str:
@@ -163,29 +211,38 @@ def make_executor(kind: str | None = None, context: rclpy.Context | None = None)
 
 
 def share_clock_subscription(nodes: list[Node]) -> int:
-    """One /clock subscription for every use_sim_time node of this process; returns how many
-    were dropped.
+    """One /clock subscription for the given nodes (ClockSharer); returns how many were dropped."""
+    sharer = ClockSharer()
+    return sum(sharer.add(node) for node in nodes)
+
+
+class ClockSharer:
+    """One /clock subscription for every use_sim_time node of this process, nodes added one by one.
 
     Each rclpy node's TimeSource subscribes to /clock on its own, so a process of k nodes takes
     and runs k callbacks per /clock message (50 per second each). The first node's TimeSource
     drives the other nodes' clocks instead (TimeSource.attach_clock, as a node does for extra
     clocks). Uses rclpy's TimeSource internals (_time_source, _clock_sub; rclpy 7, Jazzy); a
-    node whose internals differ keeps its own subscription.
+    node whose internals differ keeps its own subscription. Call ``add`` on the thread that spins
+    the executor: the shared TimeSource's /clock callback walks the clocks attached to it.
     """
-    shared, dropped = None, 0
-    for node in nodes:
+
+    def __init__(self) -> None:
+        self.shared = None   # the TimeSource whose subscription every node uses
+
+    def add(self, node: Node) -> bool:
+        """Drive node's clock from the shared subscription; whether its own one was dropped."""
         source = getattr(node, "_time_source", None)
         sub = getattr(source, "_clock_sub", None)
         if sub is None:
-            continue
-        if shared is None:
-            shared = source
-            continue
+            return False
+        if self.shared is None:
+            self.shared = source
+            return False
         node.destroy_subscription(sub)
         source._clock_sub = None
-        shared.attach_clock(node.get_clock())
-        dropped += 1
-    return dropped
+        self.shared.attach_clock(node.get_clock())
+        return True
 
 
 def raising_node(exc: BaseException, nodes: list[tuple[str, Node]]) -> str | None:

@@ -1,8 +1,12 @@
 """Tiny nodes for the container tests (imported by ctramp_common.container in a child process)."""
 from __future__ import annotations
 
+import threading
+
 from rclpy.node import Node
 from std_msgs.msg import String
+
+TICKED = threading.Event()   # set by TickerNode's first timer callback (container_slow_nodes waits on it)
 
 
 class TalkerNode(Node):
@@ -52,3 +56,19 @@ class SimClockNode(Node):
         now = self.get_clock().now().nanoseconds
         if now > 0:
             print(f"clock {self.get_fully_qualified_name()} {now}", flush=True)
+
+
+class TickerNode(Node):
+    """Prints `tick <name>` on its first timer callback (so it runs on the executor) and sets TICKED."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("ticker", **kwargs)
+        self.timer = self.create_timer(0.05, self._tick)
+
+    def _tick(self) -> None:
+        print(f"tick {self.get_fully_qualified_name()}", flush=True)
+        self.timer.cancel()
+        TICKED.set()
+
+    def on_shutdown(self) -> None:
+        print(f"shutdown {self.get_fully_qualified_name()}", flush=True)

@@ -69,12 +69,15 @@ def test_two_nodes_with_own_namespace_and_parameters_stop_cleanly(executor) -> N
 
 
 @pytest.mark.ros
-def test_nodes_of_a_process_share_one_clock_subscription(ros_node) -> None:
+@pytest.mark.parametrize("background", [(), (3,), (1, 3)], ids=["none", "last", "first_and_last"])
+def test_nodes_of_a_process_share_one_clock_subscription(ros_node, background) -> None:
+    """Also with nodes built in the background: they join the shared subscription when they come."""
     from builtin_interfaces.msg import Time
     from rosgraph_msgs.msg import Clock
 
     sim = ["-p", "use_sim_time:=true"]
     proc = _container([{"name": f"clock.robot{k}", "factory": "container_test_nodes:SimClockNode",
+                        "background": k in background,
                         "args": ["--ros-args", "-r", f"__ns:=/robot{k}", *sim]} for k in (1, 2, 3)])
     pub = ros_node.node.create_publisher(Clock, "/clock", 10)
     try:
@@ -129,3 +132,104 @@ def test_bad_spec_exits_2() -> None:
     proc = _container([{"name": "x", "factory": "nowhere:Nothing"}])
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2 and "nowhere" in out, out
+
+
+TICKER = {"name": "ticker.robot1", "factory": "container_test_nodes:TickerNode"}
+
+
+def _slow(*params: str) -> dict:
+    return {"name": "slow.robot1", "factory": "container_slow_nodes:SlowNode", "background": True,
+            "config_errors": ["container_slow_nodes:LoadError"],
+            "args": ["--ros-args", *(a for p in params for a in ("-p", p))]}
+
+
+def test_a_background_item_is_imported_only_when_it_loads(monkeypatch) -> None:
+    monkeypatch.syspath_prepend(str(HERE))
+    monkeypatch.delitem(sys.modules, "container_slow_nodes", raising=False)
+    (entry,) = entries_from_spec([_slow()])
+    assert entry.background and "container_slow_nodes" not in sys.modules
+    errors = entry.resolved_config_errors()      # what the loader thread calls first
+    assert [e.__name__ for e in errors] == ["LoadError"] and "container_slow_nodes" in sys.modules
+
+
+def test_background_item_errors_name_the_item(monkeypatch) -> None:
+    monkeypatch.syspath_prepend(str(HERE))
+    with pytest.raises(ValueError, match="'slow.robot1'.*no_such_module"):   # a missing module: at once
+        entries_from_spec([_slow() | {"factory": "no_such_module:SlowNode"}])
+    with pytest.raises(ValueError, match="'slow.robot1': 'background' must be true or false"):
+        entries_from_spec([_slow() | {"background": "yes"}])
+    (entry,) = entries_from_spec([_slow() | {"factory": "container_slow_nodes:NoSuchNode"}])
+    with pytest.raises(ValueError, match="'slow.robot1'.*NoSuchNode"):     # a missing name: when it loads
+        entry.factory()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("executor", ["events", "single"])
+def test_a_slow_node_does_not_hold_back_the_others(executor) -> None:
+    """The slow node waits for the ticker's first timer callback: built before the executor spun
+    the ticker, it would print 'before any tick' after its 30 s wait."""
+    proc = _container([TICKER, _slow(), {"name": "talker.robot1", "factory": TALKER}], executor=executor)
+    try:
+        out = _read_until(proc, ["up /slow"])
+        assert "up /slow after the tick" in out, out
+        lines = out.splitlines()
+        assert lines.index("tick /ticker") < lines.index("up /slow after the tick"), out
+        assert "up /talker" in out, out   # a node listed after the slow one is not held back either
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        rest, _ = proc.communicate(timeout=20)
+    assert proc.returncode == 0, rest
+    assert "shutdown /ticker" in rest and "shutdown /talker" in rest and "Traceback" not in rest, rest
+
+
+@pytest.mark.ros
+def test_a_configuration_error_while_loading_exits_2_after_stopping_the_running_nodes() -> None:
+    proc = _container([TICKER, _slow("fail:=config")])
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2, out
+    assert "[slow.robot1] error: weights in /nowhere are missing" in out, out
+    assert "tick /ticker" in out and "shutdown /ticker" in out, out   # it ran, and its on_shutdown too
+    assert "Traceback" not in out, out
+
+
+@pytest.mark.ros
+def test_any_other_exception_while_loading_exits_1_naming_the_node() -> None:
+    proc = _container([TICKER, _slow("fail:=fault")], name="robot1")
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 1, out
+    assert ("[robot1] error: building node slow.robot1 in robot1 (stopping its nodes: ticker.robot1) "
+            "raised RuntimeError: the slow node gives up") in out, out
+    assert "shutdown /ticker" in out, out
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_stop_while_a_node_loads_is_clean_and_does_not_wait_for_the_load(sig) -> None:
+    proc = _container([TICKER, _slow("hold_s:=600.0")])
+    try:
+        out = _read_until(proc, ["tick /ticker", "loading /slow"])
+        assert "tick /ticker" in out and "loading /slow" in out, out
+    finally:
+        os.killpg(proc.pid, sig)
+        rest, _ = proc.communicate(timeout=30)   # the load would take 600 s
+    assert proc.returncode == 0, out + rest
+    assert "shutdown /ticker" in rest and "up /slow" not in rest and "Traceback" not in rest, rest
+    with pytest.raises(ProcessLookupError):   # nothing of its process group is left
+        os.killpg(proc.pid, 0)
+
+
+@pytest.mark.ros
+def test_a_stop_while_the_first_nodes_are_built_builds_no_more() -> None:
+    first = _slow("load_s:=3.0") | {"name": "slow.robot1", "background": False}
+    first["args"] += ["-r", "__ns:=/robot1"]
+    later = _slow() | {"name": "slow.robot2"}
+    later["args"] += ["-r", "__ns:=/robot2"]
+    proc = _container([first, later])
+    try:
+        out = _read_until(proc, ["loading /robot1/slow"])
+        assert "loading /robot1/slow" in out, out
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        rest, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out + rest
+    assert "up /robot1/slow" in rest and "/robot2/slow" not in out + rest and "Traceback" not in rest, rest

@@ -10,6 +10,11 @@ with and without the prediction, paired by seed (plain numpy, no rclpy).
   least 7 in 10 of the seeds;
 - ``markdown``: the summary a user reads.
 
+What --at-s counts from (``ALIGNS``): ``mapping``, the sim time from which every robot of the run
+was mapping (each run its own), so both runs of a pair drive equally long however long their
+start-up took (loading the model); ``clock``, the sim clock's start, start-up included. Results
+written before the choice existed have no ``align`` and were read by the clock.
+
 A run that failed (its stack died, its clock stalled) has no coverage: its seed has no difference,
 is left out of the median and the test, and counts as not matching the expected sign.
 """
@@ -24,6 +29,8 @@ from ctramp_nav_eval.paired_stats import wilcoxon_p
 from ctramp_nav_eval.report import median_ci
 
 EXPECT_SIGNS = ("+", "-")
+ALIGNS = ("mapping", "clock")
+ALIGN_FROM = {"mapping": "after every robot was mapping", "clock": "from the sim clock's start"}
 AGREE_TENTHS = 7          # the verdict wants the expected sign on >= 7 of every 10 seeds
 WITH, WITHOUT = "with_prediction", "without_prediction"
 
@@ -98,11 +105,18 @@ def mapping_lag_s(rows: list[dict]) -> float | None:
     return float(np.median(lags)) if lags else None
 
 
-def verdict_line(summary: dict, at_s: float) -> str:
+def read_time(at_s: float, align: str) -> str:
+    """When the coverage is read, in words: 'at 150 s' or '150 s after every robot was mapping'."""
+    if align not in ALIGNS:
+        raise ValueError(f"align must be one of {ALIGNS}, got {align!r}")
+    return f"at {at_s:g} s" if align == "clock" else f"{at_s:g} s after every robot was mapping"
+
+
+def verdict_line(summary: dict, at_s: float, align: str = "clock") -> str:
     word = "higher" if summary["expect_sign"] == "+" else "lower"
     n, m, need = summary["n_seeds"], summary["sign_matches"], summary["needed"]
     failed = len(summary["failed_seeds"])
-    return (f"Verdict: team coverage at {at_s:g} s is {word} with the prediction on {m} of {n} seeds"
+    return (f"Verdict: team coverage {read_time(at_s, align)} is {word} with the prediction on {m} of {n} seeds"
             + (f" ({failed} failed, counted as not matching)" if failed else "")
             + f"; the offline exploration result (prediction-scored frontiers explore faster than nearest "
             f"frontier) expects {summary['expect_sign']}; needed >= {need} of {n}: "
@@ -115,23 +129,29 @@ def _run_note(run: dict) -> str:
 
 def markdown(result: dict) -> str:
     """The report: what ran, the per-seed table, the paired summary and the verdict."""
-    at_s, s = result["at_s"], result["summary"]
-    lines = [f"# Live A/B: team coverage at {at_s:g} s of sim time, with and without the prediction", "",
+    at_s, s, align = result["at_s"], result["summary"], result.get("align", "clock")
+    when = f"at {at_s:g} s of sim time" if align == "clock" else f"{at_s:g} s of sim time after every robot was mapping"
+    lines = [f"# Live A/B: team coverage {when}, with and without the prediction", "",
              f"`{result['command']}`", "",
              f"{result['robots']} robots, `run_stack.py --task explore`, seeds {result['seeds'][0]}..{result['seeds'][-1]} "
              f"(never used in training); commit {result['commit']}; CPU {result['cpu']}, {result['cores']} cores, "
              f"load average {result['load_start']:.1f} at the start. Without the prediction (`--no-inference`) the "
              "explorer scores frontiers as nearest frontier. Coverage: the team's, as run_stack's status line "
-             "shows it (ctramp_stack.status), from the robots' /robotN/map.", "",
+             "shows it (ctramp_stack.status), from the robots' /robotN/map. "
+             + ("Read at each run's own time: its robots drive equally long, whatever their start-up took "
+                "(`--align mapping`)." if align == "mapping" else
+                "Read at the same sim time in both runs, start-up included (`--align clock`)."), "",
              "| seed | coverage with [%] | without [%] | difference [points] | RTF with / without | "
-             "all robots mapping from [sim s] with / without | wall with / without [s] | note |",
-             "|---|---|---|---|---|---|---|---|"]
+             "all robots mapping from [sim s] with / without | read at [sim s] with / without | "
+             "wall with / without [s] | note |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
         a, b = r[WITH], r[WITHOUT]
         note = "; ".join(f"{k}: {_run_note(x)}" for k, x in (("with", a), ("without", b)) if _run_note(x))
         lines.append(f"| {r['seed']} | {_pct(a.get('coverage'))} | {_pct(b.get('coverage'))} | "
                      f"{_pct(r['difference'], signed=True)} | {_num(a.get('rtf'), '.2f')} / {_num(b.get('rtf'), '.2f')} | "
                      f"{_num(a.get('team_mapping_from_s'), '.1f')} / {_num(b.get('team_mapping_from_s'), '.1f')} | "
+                     f"{_num(a.get('read_at_s'), '.1f')} / {_num(b.get('read_at_s'), '.1f')} | "
                      f"{_num(a.get('wall_s'), '.0f')} / {_num(b.get('wall_s'), '.0f')} | {note} |")
     lo, hi = s["ci95"]
     ci = f" [95% CI {_pct(lo, True)}, {_pct(hi, True)}]" if lo is not None else ""
@@ -145,9 +165,12 @@ def markdown(result: dict) -> str:
         lines += [f"Runs below RTF 0.9 ({', '.join(slow)}): the machine did not keep up, so predictions came "
                   "later in sim time there.", ""]
     lag = mapping_lag_s(result["rows"])
-    if lag is not None and lag >= 1.0:
+    if lag is not None and lag >= 1.0 and align == "clock":
         lines += [f"With the prediction the robots' first maps came a median {lag:.1f} s of sim time later: the "
                   "sim clock runs from the start, while the robots' processes also load the model. That head start "
-                  "of the runs without it is part of the difference.", ""]
-    lines += [verdict_line(s, at_s), ""]
+                  "of the runs without it is part of the difference (`--align mapping` leaves it out).", ""]
+    elif lag is not None and lag >= 1.0:
+        lines += [f"With the prediction the robots' first maps came a median {lag:.1f} s of sim time later; the "
+                  "coverage is read from each run's own start of mapping, so that does not count against it.", ""]
+    lines += [verdict_line(s, at_s, align), ""]
     return "\n".join(lines)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ctramp_nav_eval.live_ab import (WITH, WITHOUT, coverage_at, mapping_lag_s, markdown, needed_matches,
-                                     seed_row, sign_matches, summarize)
+                                     read_time, seed_row, sign_matches, summarize)
 from ctramp_nav_eval.paired_stats import wilcoxon_p
 from ctramp_nav_eval.report import median_ci
 
@@ -106,3 +106,38 @@ def test_markdown_has_the_table_the_statistics_and_the_verdict():
                               "(1 failed, counted as not matching)")
     assert "needed >= 7 of 10" in verdict and verdict.endswith("**agrees**")
     assert np.isfinite(result["summary"]["wilcoxon_p"])
+
+
+def _result(rows, **kw):
+    return {"at_s": 150.0, "command": "benchmarks/live_ab.py", "robots": 2, "seeds": [r["seed"] for r in rows],
+            "commit": "abc1234", "cpu": "Test CPU 3000", "cores": 2, "load_start": 1.5, "rows": rows,
+            "summary": summarize(rows)} | kw
+
+
+def test_read_time_says_what_the_coverage_time_counts_from():
+    assert read_time(150.0, "clock") == "at 150 s"
+    assert read_time(60.0, "mapping") == "60 s after every robot was mapping"
+    with pytest.raises(ValueError, match="align"):
+        read_time(60.0, "wall")
+
+
+def test_markdown_aligned_on_mapping_says_so_and_does_not_blame_the_start_up():
+    rows = _rows([0.05, 0.03, -0.01])
+    for r in rows:   # each run read at its own time: 150 s after its robots were mapping (8 s / 2 s)
+        r[WITH]["read_at_s"], r[WITHOUT]["read_at_s"] = 158.0, 152.0
+    text = markdown(_result(rows, align="mapping"))
+    assert text.startswith("# Live A/B: team coverage 150 s of sim time after every robot was mapping, with and")
+    assert "(`--align mapping`)" in text
+    assert [ln for ln in text.splitlines() if ln.startswith("| 1000000")][0].startswith(
+        "| 1000000 | 65.0 | 60.0 | +5.0 | 1.00 / 1.00 | 8.0 / 2.0 | 158.0 / 152.0 |")
+    assert "a median 6.0 s of sim time later; the coverage is read from each run's own start" in text
+    assert "head start" not in text
+    assert text.strip().splitlines()[-1].startswith(
+        "Verdict: team coverage 150 s after every robot was mapping is higher with the prediction on 2 of 3 seeds")
+
+
+def test_markdown_of_a_result_without_align_reads_by_the_clock():
+    text = markdown(_result(_rows([0.05])))          # written before --align existed
+    assert text.startswith("# Live A/B: team coverage at 150 s of sim time,") and "(`--align clock`)" in text
+    assert "That head start of the runs without it is part of the difference" in text
+    assert "| 1000000 | 65.0 | 60.0 | +5.0 | 1.00 / 1.00 | 8.0 / 2.0 | - / - |" in text
