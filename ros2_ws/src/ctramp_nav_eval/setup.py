@@ -25,6 +25,7 @@ setup(
     entry_points={
         "console_scripts": [
             "ctramp-nav-eval = ctramp_nav_eval.cli:main",
+            "ctramp-select-default = ctramp_nav_eval.select_default:main",
         ],
     },
 )

@@ -14,15 +14,18 @@ non-default (robots, comm range, link loss) setting has run keys and report sect
 Units run on a process pool (--workers) or as Ray tasks (--ray), with the same rows. Each finished
 (experiment, setting, seed[, variant]) unit is appended to <out>/runs.jsonl at once, so an
 interrupted run keeps its rows and a rerun skips what is there; the report (report.md, goals.json,
-explore.json, PNG plots) is written at the end from every row in runs.jsonl.
+explore.json, PNG plots) is written at the end from every row in runs.jsonl. ctramp-select-default
+runs its candidates (variants.Candidate) through the same units (``a.candidates``, run_pending).
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -124,12 +127,20 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    """The options, checked: names, seeds, and every terrain file or world config (exit 2 naming what is wrong)."""
+def unseen_seeds_problem(seed0: int, envs: int) -> str:
+    """'' when the environments are unseen test seeds, else why not (ctramp-nav-eval's rule)."""
+    return "" if seed0 >= FIRST_TEST_SEED else \
+        f"--seed0 must be >= {FIRST_TEST_SEED} (unseen test environments), got {seed0}"
+
+
+def parse_args(argv: list[str] | None,
+               seeds_problem: Callable[[int, int], str] = unseen_seeds_problem) -> argparse.Namespace:
+    """The options, checked: names, seeds (seeds_problem(seed0, envs): '' or why they may not be
+    used), and every terrain file or world config (exit 2 naming what is wrong). a.candidates = ()."""
     p = build_parser()
     a = p.parse_args(argv)
-    if a.seed0 < FIRST_TEST_SEED:
-        p.error(f"--seed0 must be >= {FIRST_TEST_SEED} (unseen test environments), got {a.seed0}")
+    if problem := seeds_problem(a.seed0, a.envs):
+        p.error(problem)
     if a.envs < 1 or a.workers < 1:
         p.error("--envs and --workers must be >= 1")
     a.settings = _names(p, "--settings", a.settings or ("default" if a.terrain_dir else ",".join(SETTINGS)),
@@ -144,6 +155,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     a.environments = _environment_source(p, a)
     if a.ray is not None:   # Ray workers may start in another directory
         a.model_dir = str(Path(a.model_dir).resolve())
+    a.candidates = ()
     return a
 
 
@@ -179,18 +191,29 @@ def _units(a: argparse.Namespace) -> list[tuple]:
     default, explore, goals dense; each once per radio setting (_team_units).
 
     Seed-major order, so a run cut short still has paired environments in every experiment.
+    Candidates (a.candidates) drive in every goal unit, whose key then names the set of them by
+    digest; each has exploration units of its own, keyed by its name and digest.
     """
     goals = a.experiment in ("goals", "all")
     dense = goals and "dense" in a.settings and any(v in a.dense_variants for v in a.variants)
+    cands = a.candidates
+    digests = "".join(sorted(c.digest for c in cands))   # the set of them: their order changes no row
+    tag = "/candidates-" + hashlib.sha256(digests.encode()).hexdigest()[:8] if cands else ""
     units = []
     for s in range(a.seed0, a.seed0 + a.envs):
         if goals and "default" in a.settings:
-            units.append((f"goals/default/{s}", "goals", s, "default", None))
+            units.append((f"goals/default/{s}{tag}", "goals", s, "default", None))
         if a.experiment in ("explore", "all"):
             units += [(f"explore/default/{s}/{v}", "explore", s, "default", v) for v in a.explore_variants]
+            units += [(f"explore/default/{s}/{c.name}-{c.digest}", "explore", s, "default", c.name) for c in cands]
         if dense:
-            units.append((f"goals/dense/{s}", "goals", s, "dense", None))
+            units.append((f"goals/dense/{s}{tag}", "goals", s, "dense", None))
     return _team_units(a, units)
+
+
+def unit_keys(a: argparse.Namespace) -> list[str]:
+    """The run keys of every unit these options make (the rows a report of them should read)."""
+    return [u[0] for u in _units(a)]
 
 
 def _run_unit(args: tuple) -> tuple[str, list[dict], float, str]:
@@ -201,15 +224,16 @@ def _run_unit(args: tuple) -> tuple[str, list[dict], float, str]:
         density = a.dense_density if setting == "dense" else SimSettings.obstacle_density
         if kind == "goals":
             variants = a.variants if setting == "default" else tuple(v for v in a.variants if v in a.dense_variants)
+            variants += tuple(c.name for c in a.candidates)
             settings = a.environments.settings_for(seed, SimSettings(
                 obstacle_density=density, unknown_cost=task_unknown_cost("waypoints", a.unknown_cost)),
                 setting == "dense")
             cfg = GoalConfig(settings=settings, goal_timeout_s=a.goal_timeout,
-                             model_dir=a.model_dir, variants=variants, **team)
+                             model_dir=a.model_dir, variants=variants, candidates=a.candidates, **team)
             rows = run_goal_env(seed, cfg)
         else:
             cfg = ExploreConfig(time_limit_s=a.explore_seconds, coverage_goal=a.coverage_goal, model_dir=a.model_dir,
-                                **team)
+                                candidates=a.candidates, **team)
             settings = a.environments.settings_for(seed, replace(
                 cfg.settings, obstacle_density=density, unknown_cost=task_unknown_cost("explore", a.unknown_cost)),
                 setting == "dense")
@@ -233,7 +257,7 @@ def _world_record(settings: SimSettings) -> dict:
     return {}
 
 
-def _run(a: argparse.Namespace, runs: Path) -> int:
+def run_pending(a: argparse.Namespace, runs: Path) -> int:
     """Every unit not yet in runs.jsonl, appended as it finishes; 2 when --ray cannot start."""
     done = set()
     if runs.exists():
@@ -273,11 +297,11 @@ def _run(a: argparse.Namespace, runs: Path) -> int:
 def main(argv: list[str] | None = None) -> int:
     a = parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
-    if not a.report_only and (rc := _run(a, a.out / "runs.jsonl")):
+    if not a.report_only and (rc := run_pending(a, a.out / "runs.jsonl")):
         return rc
     from ctramp_nav_eval.report import write_report
     write_report(a.out, {k: ",".join(v) if isinstance(v, tuple) else v for k, v in vars(a).items()
-                         if k != "environments"})
+                         if k not in ("environments", "candidates")})
     return 0
 
 

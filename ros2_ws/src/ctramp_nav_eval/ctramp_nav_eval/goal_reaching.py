@@ -26,12 +26,15 @@ setting keep the experiment as it always was: robot 1 gets robot 2's whole traje
 
 A goal that is not reached within ``goal_timeout_s``, or that the navigator skips (no path,
 stuck), is a failure; its time counts as the time limit in the censored time.
+
+``variants`` may name ``candidates`` (variants.Candidate) beside GOAL_VARIANTS: each drives the
+same goals from the same phase A with its own prediction and navigator settings.
 """
 from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -44,7 +47,7 @@ from ctramp_nav_eval.nav_sim import SimRobot, SimSettings, clearance_to_obstacle
 from ctramp_nav_eval.peer_radio import DEFAULT_COMM_RANGE_M, check_link
 from ctramp_nav_eval.team import check_team_size
 from ctramp_nav_eval.team_prediction import predict_from_peers
-from ctramp_nav_eval.variants import GOAL_VARIANTS, PredictionSource
+from ctramp_nav_eval.variants import GOAL_VARIANTS, Candidate, PredictionSource, find_candidate
 
 
 @dataclass(frozen=True)
@@ -63,9 +66,13 @@ class GoalConfig:
     robots: int = 2
     comm_range_m: float | None = None   # [m] the radio's range gate; None: see link_range_m
     link_loss: float = 0.0              # the radio's drop_probability per message
+    candidates: tuple[Candidate, ...] = ()   # variants of their own names (variants.Candidate)
 
     def __post_init__(self) -> None:
         check_team_size(self.robots)
+        unknown = [v for v in self.variants if v not in GOAL_VARIANTS and find_candidate(self.candidates, v) is None]
+        if unknown:
+            raise ValueError(f"variants {unknown} are neither {GOAL_VARIANTS} nor a candidate")
         check_link(DEFAULT_COMM_RANGE_M if self.comm_range_m is None else self.comm_range_m, self.link_loss)
 
     @property
@@ -166,8 +173,13 @@ def run_goals(seed: int, variant: str, tasks: list[GoalTask], phase: PhaseA, wor
               terrain, clearance, cfg: GoalConfig) -> list[dict]:
     """The tasks' robots drive to their goals at once with one variant (a world holding the
     robots world_robots, at their phase-B starts); one row per task."""
+    candidate = find_candidate(cfg.candidates, variant)
+    if candidate is None:
+        source = PredictionSource(variant, cfg.model_dir)
+    else:   # its prediction, and its navigator settings in the robots and the rows
+        source = candidate.source()
+        cfg = replace(cfg, settings=candidate.navigator_settings(cfg.settings, "goals"))
     s = cfg.settings
-    source = PredictionSource(variant, cfg.model_dir)
     lidar = s.lidar(seed + 7)
     slot = {k: i for i, k in enumerate(world_robots)}
     drivers = []

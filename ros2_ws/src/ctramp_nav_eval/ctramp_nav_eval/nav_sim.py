@@ -43,6 +43,7 @@ class SimSettings:
     collision_clearance_m: float = 0.22
     trajectory_min_distance_m: float = 0.1
     unknown_cost: float = 0.0            # the navigator's CostmapConfig.unknown_cost (0 = optimistic)
+    prediction_cost: PredictionCostConfig = PredictionCostConfig()   # confidence -> cost (prediction_costmap)
     terrain_file: str = ""               # run on this terrain file, not the seed's world (environments)
     world_draw: WorldDraw | None = None  # the seed's drawn world and sensor (--world-config; environments)
 
@@ -92,7 +93,7 @@ class SimRobot:
         self.res = terrain.resolution_m
         self.nav = Navigator(nav_cfg or NavigatorConfig(
             costmap=CostmapConfig(unknown_cost=settings.unknown_cost), control_period_s=settings.control_period_s,
-            follower=PurePursuitConfig(cruise_speed_mps=settings.cruise_speed_mps)), PredictionCostConfig())
+            follower=PurePursuitConfig(cruise_speed_mps=settings.cruise_speed_mps)), settings.prediction_cost)
         self.emap = emap or ElevationMap(ElevationMapConfig(size_m=terrain.size_m, cells=terrain.shape[0],
                                                             max_range_m=lidar.max_range_m + 1.0))
         self.traj = TrajectoryRecorder(settings.trajectory_min_distance_m)

@@ -19,11 +19,14 @@ Team coverage = cells of the largest traversable region observed by any robot (k
 after the explorer's gap closing, ctramp_navigation.frontiers.explored_mask) / cells of that
 region, sampled every ``sample_period_s``. A run ends at ``coverage_goal``, at
 ``time_limit_s``, or when every explorer reports no reachable frontier.
+
+A variant may also be one of ``candidates`` (variants.Candidate): its prediction from the peers
+heard, as ``predicted`` (no prediction: nearest frontier), and its own navigator settings.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -35,7 +38,7 @@ from ctramp_nav_eval.nav_sim import SimRobot, SimSettings, clearance_to_obstacle
 from ctramp_nav_eval.peer_radio import PeerRadio, check_link
 from ctramp_nav_eval.team import check_team_size, team_starts
 from ctramp_nav_eval.team_prediction import predict_from_peers
-from ctramp_nav_eval.variants import EXPLORE_VARIANTS, PredictionSource
+from ctramp_nav_eval.variants import EXPLORE_VARIANTS, Candidate, PredictionSource, find_candidate
 
 RADIO_PERIOD_S = 0.5
 
@@ -53,21 +56,28 @@ class ExploreConfig:
     sample_period_s: float = 2.0
     variants: tuple[str, ...] = EXPLORE_VARIANTS
     model_dir: str = "models"
+    candidates: tuple[Candidate, ...] = ()   # variants of their own names (variants.Candidate)
 
     def __post_init__(self) -> None:
         check_team_size(self.robots)
         check_link(self.comm_range_m, self.link_loss)
 
 
-def _source(variant: str, model_dir: str) -> PredictionSource | None:
+def _source(variant: str, cfg: ExploreConfig) -> tuple[PredictionSource | None, ExploreConfig]:
+    """The variant's prediction (None: none) and the config with its navigator settings."""
+    candidate = find_candidate(cfg.candidates, variant)
+    if candidate is not None:
+        cfg = replace(cfg, settings=candidate.navigator_settings(cfg.settings, "explore"))
+        return (None if candidate.prediction == "none" else candidate.source()), cfg
     if variant not in EXPLORE_VARIANTS:
-        raise ValueError(f"variant must be one of {EXPLORE_VARIANTS}, got {variant!r}")
+        raise ValueError(f"variant must be one of {EXPLORE_VARIANTS} or a candidate, got {variant!r}")
     kind = {"nearest_frontier": None, "predicted": "default", "map_share": "map_share"}[variant]
-    return None if kind is None else PredictionSource(kind, model_dir)
+    return (None if kind is None else PredictionSource(kind, cfg.model_dir)), cfg
 
 
 def run_explore(seed: int, variant: str, cfg: ExploreConfig) -> dict:
     """One team run with one variant; TeamPlacementError (team.py) when the team does not fit."""
+    source, cfg = _source(variant, cfg)
     s, n = cfg.settings, cfg.robots
     terrain, region = make_environment(seed, s)
     res = terrain.resolution_m
@@ -75,7 +85,6 @@ def run_explore(seed: int, variant: str, cfg: ExploreConfig) -> dict:
     rng = np.random.default_rng([seed, 0xE8])
     starts = team_starts(region, res, rng, cfg.start_spread_m, n, seed)
     lidar = s.lidar(seed)
-    source = _source(variant, cfg.model_dir)
     scoring = "nearest" if source is None else "information"
     robots = [SimRobot(k, terrain, s, lidar, clearance) for k in range(n)]
     explorers = [Explorer(r.nav, ExplorerConfig(frontiers=FrontierConfig(scoring=scoring))) for r in robots]

@@ -49,9 +49,9 @@ def predict_from_peers(source: PredictionSource, own: np.ndarray, peer_trajector
 
     peer_trajectories / peer_maps: what the robot holds from each peer, the most recently heard
     first (only the variant's kind is read)."""
-    if source.variant == "own":
+    if source.prediction == "none":
         return None, 0
-    if source.variant == "map_share":
+    if source.prediction == "map_share":
         maps = [m for m in peer_maps if m is not None]
         if len(maps) <= 1:
             return (source.predict(own, None, maps[0]) if maps else None), len(maps)
