@@ -111,6 +111,15 @@ def test_suite_writes_both_role_tables_with_the_held_out_columns(world, tmp_path
     assert f"**{int(terraces['targets']['passed'])} of 1 held-out test sets meet every target" in md
 
 
+def test_roles_val_runs_the_validation_sets_only(world, tmp_path, capsys):
+    out = tmp_path / "ood"
+    assert benchmark.main(_suite_args(world, out, "--roles", "val")) == 0
+    names = {s["name"] for s in json.loads((out / "ood.json").read_text())["sets"]}
+    assert names == {"val_ridged"}            # the tiny suite's one val set; no test set was run
+    assert benchmark.main(_suite_args(world, tmp_path / "o2", "--roles", "val,train")) == 2
+    assert "--roles must be a comma list of val, test" in capsys.readouterr().err
+
+
 def test_require_all_stops_on_the_set_that_is_not_generated(world, tmp_path, capsys):
     assert benchmark.main(_suite_args(world, tmp_path / "ood", "--require-all")) == 2
     err = capsys.readouterr().err
@@ -160,8 +169,11 @@ def test_the_default_suite_holds_out_each_axis_for_val_and_test():
     suite = load_suite(DEFAULT_SUITE)
     held = {(s.role, s.varies) for s in suite.sets}
     assert {(r, a) for r in ("val", "test") for a in ("family", "obstacles", "sensor")} <= held
-    today = next(s for s in suite.sets if s.varies == "none")
-    assert today.dataset == ROOT / "data" / "dataset_test" and today.world_config is None
+    today = next(s for s in suite.sets if s.name == "today")
+    assert today.dataset == ROOT / "data" / "dataset_test" and today.world_config is None and today.role == "test"
+    today_val = next(s for s in suite.sets if s.name == "today_val")   # today's world, the calibration seeds
+    assert (today_val.role, today_val.split, today_val.seeds) == ("val", "val", (2_000_000, 2_000_040))
+    assert "--val-seeds 2000000:2000040" in today_val.make_commands()[1]
     for s in suite.sets:
         assert s.world_config is None or s.world_config.parent == WORLDS
         assert s.seeds[0] >= 1_000_000                  # the builder's test split by default, too

@@ -8,6 +8,8 @@ root: ../../../..          # the repository: the paths below are relative to it
 sets:
   - {name: today, role: test, varies: none, world_config: null,
      dataset: data/dataset_test, bags: data/bags_test, seeds: "1000000:1000200"}
+  - {name: today_val, role: val, varies: none, world_config: null, split: val,
+     dataset: data/dataset_val60, bags: data/bags_val60, seeds: "2000000:2000040"}
   - {name: val_ridged, role: val, varies: family,
      world_config: ros2_ws/src/ctramp_sim/config/worlds/val_ridged.yaml,
      dataset: data/ood/val_ridged/dataset, seeds: "1100000:1100030"}

@@ -73,6 +73,9 @@ def _parser() -> argparse.ArgumentParser:
                         "(ood.md and ood.json in --out; --model-dir defaults to models)")
     p.add_argument("--suite-config", type=Path, default=None,
                    help="the suite file (default: ros2_ws/src/ctramp_inference/config/ood_suite.yaml)")
+    p.add_argument("--roles", default="val,test",
+                   help="with --suite: the roles of the sets to run, a comma list of val, test (design choices "
+                        "run --roles val only)")
     p.add_argument("--require-all", action="store_true",
                    help="with --suite: exit 2 when a set's dataset is not generated (default: reported)")
     return p

@@ -17,6 +17,8 @@ set's, seeds the models were trained on), after the report is written.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import sys
 from pathlib import Path
 from typing import Any, Callable
@@ -88,6 +90,12 @@ def run_suite(args: Any, command: str) -> int:
         suite = load_suite(suite_path)
     except SuiteError as exc:
         return _fail(str(exc))
+    roles = [r.strip() for r in str(getattr(args, "roles", "val,test")).split(",") if r.strip()]
+    if not roles or set(roles) - {"val", "test"}:
+        return _fail(f"--roles must be a comma list of val, test (got {getattr(args, 'roles', '')!r})")
+    suite = dataclasses.replace(suite, sets=tuple(s for s in suite.sets if s.role in roles))
+    if not suite.sets:
+        return _fail(f"{suite_path}: no set has the role {' or '.join(roles)}")
     missing = [s for s in suite.sets if not (s.dataset / "manifest.json").is_file()]
     if missing and args.require_all:
         s = missing[0]

@@ -72,6 +72,8 @@ class SuiteSet:
                  "--cells", str(self.cells), "--rotations", "0"]
         if self.split == "test":   # explicit, whatever the default test rule of the builder is
             build += ["--test-seeds", self.seeds_text]
+        elif self.split == "val":  # these seeds as val; the test rule names the test environments' seeds only
+            build += ["--val-seeds", self.seeds_text, "--test-seeds", "1000000:1000200"]
         return [shlex.join(gen), shlex.join(build)]
 
 
