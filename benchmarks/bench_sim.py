@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from ctramp_common.sysinfo import cpu_model
 from ctramp_sim.lidar import LidarConfig
 from ctramp_sim.terrain import TerrainConfig, generate_terrain
 from ctramp_navigation.traversability import largest_traversable_region, sample_points
@@ -84,10 +85,6 @@ def main(argv: list[str] | None = None) -> None:
                   f"CPU ms/scan {med['cpu_ms_per_scan']:.1f}  CPU-s per sim-s {med['cpu_s_per_sim_s']:.2f}  "
                   f"RTF {med['rtf']:.2f}")
         print(f"  load average {os.getloadavg()[0]:.1f}")
-
-
-def cpu_model() -> str:
-    return next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
 
 
 if __name__ == "__main__":

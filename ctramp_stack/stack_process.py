@@ -17,19 +17,10 @@ import threading
 from pathlib import Path
 from typing import IO, Optional
 
+from ctramp_common.sysinfo import cpu_model  # noqa: F401  (re-exported for the benchmarks)
+
 TICK = os.sysconf("SC_CLK_TCK")
 STARTED = re.compile(r"started (\S+) \(pid (\d+)\)")   # run_stack's line for each child it starts
-
-
-def cpu_model() -> str:
-    """The CPU's 'model name' in /proc/cpuinfo (every figure a benchmark prints says which CPU)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown CPU"
 
 
 def cpu_seconds(pid: int) -> float:

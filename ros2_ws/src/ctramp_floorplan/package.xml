@@ -7,6 +7,7 @@
   <maintainer email="dev@ctramp-ros.invalid">CTrAMP-ROS developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>ctramp_common</exec_depend>
   <exec_depend>ctramp_inference</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>

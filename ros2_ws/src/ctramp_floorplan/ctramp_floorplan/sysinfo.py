@@ -1,16 +1,6 @@
 """What machine a number came from (the model card and the report quote it)."""
 from __future__ import annotations
 
-import platform
-from pathlib import Path
+from ctramp_common.sysinfo import cpu_model
 
-
-def cpu_model() -> str:
-    """The first 'model name' of /proc/cpuinfo, else platform.processor()."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
+__all__ = ["cpu_model"]

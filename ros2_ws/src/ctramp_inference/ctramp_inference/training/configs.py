@@ -19,7 +19,7 @@ from ctramp_inference.models.map_encoder import MapEncoderConfig
 from ctramp_inference.models.trajectory_encoder import TrajectoryEncoderConfig
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
-PRESETS = ("cpu", "cpu_fast", "thesis")
+PRESETS = ("cpu", "cpu_mix", "thesis")
 
 
 @dataclass

@@ -1,12 +1,14 @@
-# cpu preset with the two speed settings on (compile: true, cache_prefill: true in the fill_residual
-# line): the recipe of the shipped default since it was retrained on the randomised mix
-# (models/README.md). Everything else is config/cpu.yaml's.
+# The recipe of the shipped default (fill_residual) on the training mix of today's world and randomised
+# worlds (models/README.md, docs/ood.md): config/cpu.yaml with the two speed settings on (compile: true,
+# cache_prefill: true) and the cosine schedule over 3,000 steps instead of 6,000, so that it covers
+# about 3.6 epochs of the 26,496 training samples, as the 6,000 steps did of the 62,560 of cpu.yaml's
+# data. Everything else is config/cpu.yaml's.
 # cpu preset for 2 CPU cores. fill_residual (the default): 0.37-0.40 s/step at batch 32, 6,000
 # steps in 43.7 min on a quiet Intel Xeon (models/README.md). CTrAMP: 0.73-0.91 s/step at batch 64,
 # early-stopped at step 3,000 in 47 min. The thesis VAE ensembles are time-budgeted: 0.8-1.2 s/step
 # at batch 32 (bench_train_step.py), 14 min each. Every stage also stops at max_minutes (or
 # --max-minutes), even mid-epoch.
-name: cpu_fast
+name: cpu_mix
 map_cells: 128          # 256 data are 2x2-averaged (known cells only)
 size_m: 30.0
 seed: 0
@@ -44,7 +46,7 @@ vae_train: {batch_size: 32, lr: 1.0e-3, weight_decay: 1.0e-5, epochs: 100, max_m
 ensemble_overrides:
   fill_residual: {widths: [16, 32, 64], dice_weight: 1.0, terrain_loss: l1, obstacle_top_weight: 1.0}
 vae_train_overrides:
-  fill_residual: {compile: true, cache_prefill: true, lr: 2.0e-3, schedule: cosine, warmup_steps: 100, max_steps: 6000, min_lr_frac: 0.05,
+  fill_residual: {compile: true, cache_prefill: true, lr: 2.0e-3, schedule: cosine, warmup_steps: 100, max_steps: 3000, min_lr_frac: 0.05,
                   val_every_steps: 250, val_samples: 1024, patience: 4, epochs: 100, max_minutes: 52.0,
                   calibrate: true}
 # Faster by 1.4x per step in ctramp-train, same recipe otherwise (models/README.md, "Training speed"): add
