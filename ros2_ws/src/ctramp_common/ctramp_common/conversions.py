@@ -10,6 +10,7 @@ stamp is keyword-only, so call sites cannot swap frame_id, variance or origin.
 from __future__ import annotations
 
 import array
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,11 +32,17 @@ def stamp_to_s(stamp: Time) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def s_to_stamp(t_s: float) -> Time:
-    sec = int(np.floor(t_s))
+def s_to_sec_nanosec(t_s: float) -> tuple[int, int]:
+    """The (sec, nanosec) of a stamp at t_s seconds (nanosec rounded, always < 1e9)."""
+    sec = math.floor(t_s)
     nsec = int(round((t_s - sec) * 1e9))
     if nsec >= 1_000_000_000:
         sec, nsec = sec + 1, nsec - 1_000_000_000
+    return sec, nsec
+
+
+def s_to_stamp(t_s: float) -> Time:
+    sec, nsec = s_to_sec_nanosec(t_s)
     return Time(sec=sec, nanosec=nsec)
 
 

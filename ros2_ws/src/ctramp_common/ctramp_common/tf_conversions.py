@@ -50,7 +50,8 @@ class TransformBatch:
 
     Building a TransformStamped costs ~20 us in rclpy, updating one in place ~1 us, so a node
     can send every robot's transforms every tick for little. publish() serialises at once, so
-    reusing the message between publishes is safe.
+    reusing the message between publishes is safe. (The sim sends the same message as bytes,
+    ctramp_common.cdr.TFMessageCdr, which also saves rclpy's conversion of it at each publish.)
     """
 
     def __init__(self, edges: Sequence[tuple[str, str]]) -> None:

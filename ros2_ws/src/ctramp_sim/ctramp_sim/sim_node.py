@@ -21,12 +21,16 @@ All stamps are sim time. robotN/lidar sits at JackalSpec.lidar_offset_m in robot
 by lidar_mount_pitch_deg (SimWorld.lidar_extrinsic, the mount every scan is cast from). odom -> base_link
 is the odometry estimate (the /robotN/odom pose) and map -> odom = true pose * inverse(estimate) carries
 its drift, so map -> base_link is the true pose; without odometry noise map -> odom is the identity.
+
+The per-tick messages (/clock, odometry, /tf, clouds, LiDAR poses) go out as their serialised bytes
+(ctramp_common.cdr, publish(bytes)): what rclpy would serialise from ctramp_common.conversions'
+messages, for about a third of the CPU (benchmarks/bench_publish.py, docs/performance.md).
 """
 from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, Twist
@@ -37,6 +41,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import PointCloud2
 from tf2_msgs.msg import TFMessage
 
+from ctramp_common import cdr
 from ctramp_common import conversions as conv
 from ctramp_common import tf_conversions as tfc
 from ctramp_common.frames import map_to_odom_xyzw
@@ -66,6 +71,14 @@ class _RobotIo:
     next_scan_s: float = 0.0
     last_cmd_s: float = 0.0
     stopped: bool = True
+    odom_cdr: cdr.OdometryCdr = field(init=False)       # the serialised messages of its publishers
+    points_cdr: cdr.PointCloud2Cdr = field(init=False)
+    pose_cdr: cdr.PoseStampedCdr = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.odom_cdr = cdr.OdometryCdr("map", f"{self.name}/base_link")
+        self.points_cdr = cdr.PointCloud2Cdr(f"{self.name}/lidar")
+        self.pose_cdr = cdr.PoseStampedCdr("map")
 
 
 class SimNode(Node):
@@ -106,7 +119,8 @@ class SimNode(Node):
         start = conv.s_to_stamp(self.world.sim_time_s)
         self.tf_static_pub.publish(tfc.tf_message(tfc.lidar_static_tf(io.name, self.world.lidar_extrinsic, start)
                                                   for io in self.robots))
-        self.tf = tfc.TransformBatch([edge for io in self.robots for edge in tfc.robot_edges(io.name)])
+        self.clock_cdr = cdr.ClockCdr()
+        self.tf = cdr.TFMessageCdr([edge for io in self.robots for edge in tfc.robot_edges(io.name)])
         rtf = float(p["real_time_factor"])
         self.rtf = rtf
         self._wall0: float | None = None
@@ -186,38 +200,38 @@ class SimNode(Node):
         self._next_tick_s += self.tick_s
         self.world.step_until(self._next_tick_s)
         now = self.world.sim_time_s
-        stamp = conv.s_to_stamp(now)
-        self.clock_pub.publish(ClockMsg(clock=stamp))
+        # Every message is sent as its CDR bytes (ctramp_common.cdr: the bytes rclpy would serialise
+        # from the conversions' messages, at a fraction of the CPU); each stamped with the tick's time.
+        sec, nanosec = conv.s_to_sec_nanosec(now)
+        self.clock_pub.publish(self.clock_cdr.encode(sec, nanosec))
         for k, io in enumerate(self.robots):
             if self.cmd_timeout_s > 0 and not io.stopped and now - io.last_cmd_s > self.cmd_timeout_s:
                 self.world.set_cmd_vel(k, 0.0, 0.0)
                 io.stopped = True
             true = self.world.odometry(k)
             odom = io.noise.apply(true)
-            io.odom_pub.publish(conv.odometry_msg(
-                odom.pose.position, odom.pose.quaternion_xyzw, odom.twist.linear_body, odom.twist.angular_body,
-                frame_id="map", child_frame_id=f"{io.name}/base_link", stamp_s=now))
-            self._update_tf(k, stamp, true, odom)
-        self.tf_pub.publish(self.tf.message)
+            io.odom_pub.publish(io.odom_cdr.encode(sec, nanosec, odom.pose.position, odom.pose.quaternion_xyzw,
+                                                   odom.twist.linear_body, odom.twist.angular_body))
+            self._update_tf(k, sec, nanosec, true, odom)
+        self.tf_pub.publish(self.tf.encode())
         for k, io in enumerate(self.robots):
             if now < io.next_scan_s - 1e-9:
                 continue
             io.next_scan_s += self.lidar_cfg.period_s
             scan = self.world.scan(k)
-            io.points_pub.publish(conv.xyz_to_pointcloud2(scan.points_sensor, frame_id=f"{io.name}/lidar",
-                                                           stamp_s=now))
-            io.pose_pub.publish(conv.pose_stamped_msg(scan.sensor_position, rotation_to_quat(scan.sensor_rotation),
-                                                      frame_id="map", stamp_s=now))
+            io.points_pub.publish(io.points_cdr.encode(sec, nanosec, scan.points_sensor))
+            io.pose_pub.publish(io.pose_cdr.encode(sec, nanosec, scan.sensor_position,
+                                                   rotation_to_quat(scan.sensor_rotation)))
 
-    def _update_tf(self, k: int, stamp, true: OdomSample, odom: OdomSample) -> None:
+    def _update_tf(self, k: int, sec: int, nanosec: int, true: OdomSample, odom: OdomSample) -> None:
         """Robot k's map -> odom (the drift: true * inverse(estimate); identity when exact) and
         odom -> base_link (the estimate, exactly the /odom pose)."""
         if odom is true:
-            self.tf.update(2 * k, stamp)
+            self.tf.set(2 * k, sec, nanosec)
         else:
-            self.tf.update(2 * k, stamp, *map_to_odom_xyzw(true.pose.position, true.pose.quaternion_xyzw,
-                                                           odom.pose.position, odom.pose.quaternion_xyzw))
-        self.tf.update(2 * k + 1, stamp, odom.pose.position, odom.pose.quaternion_xyzw)
+            self.tf.set(2 * k, sec, nanosec, *map_to_odom_xyzw(true.pose.position, true.pose.quaternion_xyzw,
+                                                               odom.pose.position, odom.pose.quaternion_xyzw))
+        self.tf.set(2 * k + 1, sec, nanosec, odom.pose.position, odom.pose.quaternion_xyzw)
 
     def _report_health(self, health: NodeHealth) -> None:
         """Sim time, the real-time factor reached since the last report, and sim time given up
