@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 
 from ctramp_common.constants import DEFAULT_EXECUTOR, EXECUTOR_ENV, EXECUTORS  # plain Python
-from ctramp_stack.compose import COMPOSE_MODES, DEFAULT_COMPOSE, DEFAULT_NICE  # plain Python, no rclpy
+from ctramp_stack.compose import COMPOSE_MODES, DEFAULT_COMPOSE, DEFAULT_NICE, DEFAULT_SCHED, SCHED_POLICIES  # noqa: E501
 from ctramp_sim.odom_noise_presets import ODOM_NOISE_PRESETS  # plain Python, no pybullet
 
 REPO_ROOT = Path(__file__).resolve().parent
@@ -73,6 +73,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--nice", type=int, default=DEFAULT_NICE,
                    help="niceness of every node process except the simulator (the clock source) and the "
                         f"recorder, 0..19 (default {DEFAULT_NICE}; 0 = all equal; docs/performance.md)")
+    p.add_argument("--sched", choices=SCHED_POLICIES, default=DEFAULT_SCHED,
+                   help="scheduling policy of those niced processes: batch = Linux SCHED_BATCH (a robot process "
+                        "woken by a message does not preempt the sim mid-tick), normal = the default policy "
+                        f"(default {DEFAULT_SCHED}; docs/performance.md)")
     p.add_argument("--log-dir", type=Path, default=None,
                    help="also write each child's log here; runs (with their map checkpoints) live in "
                         "<log-dir>/<run>/ (default logs/)")

@@ -20,6 +20,13 @@ it, and the recorder must not fall behind; every other process runs at niceness 
 On 2 cores shared by eight processes the sim then gets the CPU when its tick is due and the
 robots' work, which follows sim time, fills the rest (docs/performance.md, change 9). A composed
 process takes the lowest niceness of its nodes (``all`` holds the sim: niceness 0).
+
+Scheduling policy (run_stack.py --sched, default batch): the niced processes also run as Linux
+SCHED_BATCH. A robot process sleeps between messages, so under the default policy the kernel
+lets it preempt the sim the moment one of the sim's publishes wakes it, mid-tick; with six
+robots the sim then waited for a core 57 % of its wall time while the robots ran
+(docs/performance.md). A batch process is never woken into preemption; it gets its CPU share
+(still weighted by its niceness) when the sim's tick is done.
 """
 from __future__ import annotations
 
@@ -30,6 +37,8 @@ import sys
 COMPOSE_MODES = ("none", "robot", "all")
 DEFAULT_COMPOSE = "robot"
 DEFAULT_NICE = 5
+SCHED_POLICIES = ("batch", "normal")
+DEFAULT_SCHED = "batch"
 
 # node module -> (Node class, exceptions that mean a configuration error), as in each main()
 NODE_CLASSES: dict[str, tuple[str, tuple[str, ...]]] = {
@@ -90,6 +99,7 @@ def compose(specs: list, mode: str) -> list:
                                               restartable=all(m.restartable for m in members),
                                               order=max(m.order for m in members),
                                               nice=min(m.nice for m in members),
+                                              batch=all(m.batch for m in members),
                                               nodes=tuple(m.name for m in members)))
         else:
             result.append(entry)

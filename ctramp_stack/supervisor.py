@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Optional
 
-from ctramp_stack.compose import DEFAULT_COMPOSE, DEFAULT_NICE, compose
+from ctramp_stack.compose import DEFAULT_COMPOSE, DEFAULT_NICE, DEFAULT_SCHED, compose
 from ctramp_stack.runs import checkpoint_dir, prepare_run_dir
 
 CONFIG_ERROR_EXIT = 2
@@ -40,6 +40,7 @@ class ChildSpec:
     order: int = 0  # stop order: higher stops later
     nodes: tuple[str, ...] = ()  # the nodes a composed process holds (ctramp_stack.compose)
     nice: int = 0  # niceness the process starts with (run_stack.py --nice)
+    batch: bool = False  # Linux SCHED_BATCH (run_stack.py --sched batch)
 
     @property
     def label(self) -> str:
@@ -108,9 +109,11 @@ def odom_noise(args) -> dict[str, float]:
     return odom_noise_parameters(preset)
 
 
-def with_niceness(argv: list[str], nice: int) -> list[str]:
-    """argv run through coreutils ``nice`` (which execs it: same pid, signals reach it) when nice > 0."""
-    return ["nice", "-n", str(nice), *argv] if nice > 0 and shutil.which("nice") else argv
+def with_niceness(argv: list[str], nice: int, batch: bool = False) -> list[str]:
+    """argv run through coreutils ``nice`` when nice > 0 and util-linux ``chrt --batch`` when batch
+    (both exec it: same pid, signals reach it)."""
+    out = ["nice", "-n", str(nice), *argv] if nice > 0 and shutil.which("nice") else argv
+    return ["chrt", "--batch", "0", *out] if batch and shutil.which("chrt") else out
 
 
 def build_specs(args) -> list[ChildSpec]:
@@ -149,7 +152,8 @@ def build_specs(args) -> list[ChildSpec]:
                                             "--output", str(args.record)], restartable=False, order=1))
     # Priorities (ctramp_stack.compose): every process but the /clock source and the recorder
     nice = int(getattr(args, "nice", DEFAULT_NICE))
-    return [s if s.name in ("sim", "recorder") else dataclasses.replace(s, nice=nice) for s in specs]
+    batch = getattr(args, "sched", DEFAULT_SCHED) == "batch"
+    return [s if s.name in ("sim", "recorder") else dataclasses.replace(s, nice=nice, batch=batch) for s in specs]
 
 
 class Supervisor:
@@ -168,7 +172,7 @@ class Supervisor:
             self.log_dir.mkdir(parents=True, exist_ok=True)
             child.log_file = open(self.log_dir / f"{child.spec.name}.log", "a", encoding="utf-8")
         child.proc = subprocess.Popen(
-            with_niceness(child.spec.argv, child.spec.nice), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            with_niceness(child.spec.argv, child.spec.nice, child.spec.batch), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True, text=True, errors="replace", bufsize=1, env=os.environ.copy())
         child.started_at = time.monotonic()

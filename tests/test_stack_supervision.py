@@ -183,9 +183,27 @@ def test_every_process_but_the_sim_and_recorder_runs_at_the_nice_level(tmp_path)
     assert sup_mod.with_niceness(["python", "-m", "x"], 0) == ["python", "-m", "x"]
 
 
+def test_the_niced_processes_run_as_sched_batch_unless_told_otherwise(tmp_path):
+    import os
+    import subprocess
+    from ctramp_stack.compose import compose
+
+    args = run_stack.parse_args(["--robots", "2", "--record", str(tmp_path / "bag")])
+    batch = {s.name: s.batch for s in compose(build_specs(args), "robot")}
+    assert batch == {"sim": False, "robot1": True, "robot2": True, "relay": True, "recorder": False}
+    assert {s.name: s.batch for s in compose(build_specs(args), "all")} == {"stack": False, "recorder": False}
+    assert not any(s.batch for s in build_specs(run_stack.parse_args(["--sched", "normal"])))
+    argv = sup_mod.with_niceness([sys.executable, "-c", "import os; print(os.sched_getscheduler(0), os.nice(0))"],
+                                 5, batch=True)
+    assert argv[:3] == ["chrt", "--batch", "0"]
+    policy, nice = subprocess.run(argv, capture_output=True, text=True, check=True).stdout.split()
+    assert (int(policy), int(nice)) == (os.SCHED_BATCH, min(19, os.nice(0) + 5))   # nice adds to ours
+
+
 @pytest.mark.parametrize("argv, needle", [(["--nice", "20"], "--nice must be 0..19, got 20"),
                                           (["--nice", "-1"], "--nice must be 0..19, got -1"),
-                                          (["--executor", "multi"], "invalid choice: 'multi'")])
+                                          (["--executor", "multi"], "invalid choice: 'multi'"),
+                                          (["--sched", "fifo"], "invalid choice: 'fifo'")])
 def test_bad_nice_or_executor_exits_2(argv, needle, capsys):
     with pytest.raises(SystemExit) as exc:
         run_stack.parse_args(argv)

@@ -59,12 +59,17 @@ class InferenceNode(Node):
         self.cache = PeerPredictionCache(p["peer_refresh_period_s"])
         self._take_settings(p)
         torch.set_num_threads(max(1, p["num_threads"]))
-        self.predictor = MapPredictor.load(p["model_dir"], method=p["method"])
+        self.predictor = MapPredictor.load(p["model_dir"], method=p["method"], channels_last=True)
 
         self.receiver = PeerTrajectoryReceiver(self_id=self.robot_id)
         self.map = None               # HeightMapArrays of the latest elevation_map
         self.map_version = 0
         self.done_key = None          # (map_version, peer versions) of the last prediction
+        # (map_version, ((peer, serial of its prediction), ...)) the published maps were fused from:
+        # a relay delivery while the peer's prediction is held back changes nothing to publish
+        self.published_from: tuple | None = None
+        self.peer_serial: dict[str, int] = {}
+        self.serial = 0
         self.pending_since: float | None = None
         self.last_run = -1e9
         self.refresh_due_s: float | None = None   # a held-back peer's prediction is due then
@@ -100,11 +105,12 @@ class InferenceNode(Node):
         import torch
         from ctramp_inference.predictor import MapPredictor
         if "method" in changed:
-            self.predictor = MapPredictor.load(p["model_dir"], method=p["method"])
+            self.predictor = MapPredictor.load(p["model_dir"], method=p["method"], channels_last=True)
         if "num_threads" in changed:
             torch.set_num_threads(max(1, p["num_threads"]))
         self.cache.refresh_period_s = p["peer_refresh_period_s"]
         self._take_settings(p)
+        self.published_from = None   # publish again with the new settings
         if any(name in changed for name in REPREDICT):
             self.cache = PeerPredictionCache(p["peer_refresh_period_s"])   # made with the old setting
             self.done_key = None
@@ -200,19 +206,25 @@ class InferenceNode(Node):
             return
         self.last_run = time.monotonic()
         observed, geometry = self.map.elevation, self.geom
-        preds = []
+        preds, sources = [], []
         # most recently grown peer first: it wins ties in the fusion rule
         for peer in sorted(peers, key=lambda q: -self.peer_grown_at.get(q, 0.0)):
             xy = self.peer_points(peer)[:, :2]
             pred = self.cache.lookup(peer, inputs[peer], geometry, len(xy), now_s)
-            if pred is None:
+            if pred is None or peer not in self.peer_serial:
                 pred = predict_windowed(self.predictor, observed, geometry, xy, region_threshold=self.region_threshold)
                 self.cache.store(peer, inputs[peer], geometry, len(xy), now_s, pred)
+                self.serial += 1
+                self.peer_serial[peer] = self.serial
             preds.append(pred)
-        fused = fuse_predictions(observed, preds)
-        self.publish(fused)
+            sources.append((peer, self.peer_serial[peer]))
         self.done_key = key
         self.refresh_due_s = self.cache.next_refresh_s(inputs)
+        published_from = (self.map_version, tuple(sources))
+        if published_from == self.published_from:
+            return   # the same map and the same predictions as the maps already published (latched)
+        self.publish(fuse_predictions(observed, preds))
+        self.published_from = published_from
         self.predictions_made += 1
         done = time.monotonic()
         self.prediction_ms = (1e3 * (done - self.last_run), 1e3 * (done - (requested or self.last_run)))

@@ -53,17 +53,24 @@ class PredictedFields:
 
 
 class MapPredictor:
-    def __init__(self, model: MapCompletionEnsemble, device: str | torch.device = "cpu") -> None:
+    """``channels_last``: run the convolutions on NHWC tensors. On the 2-core CPUs measured (one torch
+    thread) a forward pass takes 15-25 % less CPU; outputs differ from NCHW by float rounding (~1e-5
+    in the logits), so the live inference node uses it and the offline evaluations, whose committed
+    figures are reproduced bit for bit, do not."""
+
+    def __init__(self, model: MapCompletionEnsemble, device: str | torch.device = "cpu",
+                 channels_last: bool = False) -> None:
         self.device = torch.device(device)
-        self.model = model.to(self.device).eval()
+        self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
+        self.model = model.to(self.device).eval().to(memory_format=self.memory_format)
         self.cfg = model.cfg
         self.region_threshold = self.cfg.region_threshold
 
     @classmethod
-    def load(cls, model_dir: str | Path, method: str = DEFAULT_METHOD, device: str | torch.device = "cpu"
-             ) -> "MapPredictor":
+    def load(cls, model_dir: str | Path, method: str = DEFAULT_METHOD, device: str | torch.device = "cpu",
+             channels_last: bool = False) -> "MapPredictor":
         """Rebuild the ensemble from <model_dir>/<method>/ (raises ModelLoadError naming the file)."""
-        return cls(load_ensemble(model_dir, method), device)
+        return cls(load_ensemble(model_dir, method), device, channels_last)
 
     @property
     def method(self) -> str:
@@ -98,7 +105,8 @@ class MapPredictor:
         cells_in = height.shape[0]
         height_s = resample_height(height, self.cfg.map_cells)
         x, kwargs = self._inputs(height_s, traj)
-        out = self.model(x, **kwargs)
+        out = self.model(x.contiguous(memory_format=self.memory_format), **kwargs)
+        out = {k: v.contiguous() if isinstance(v, torch.Tensor) else v for k, v in out.items()}
         obstacle_prob = torch.sigmoid(out["obstacle_logit"][0] + self.cfg.obstacle_logit_offset).cpu().numpy()
         region_prob = torch.sigmoid(out["region_logit"][0]).cpu().numpy()
         terrain_m = out["terrain"][0].cpu().numpy() * HEIGHT_SCALE_M

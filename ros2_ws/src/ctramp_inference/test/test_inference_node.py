@@ -73,6 +73,52 @@ def test_predicts_beyond_own_observations(spawn, ros_node, model_dir):
     assert proc.poll() is None
 
 
+def _peer_update(n: int):
+    from ctramp_msgs.msg import PeerTrajectoryUpdate
+    upd = PeerTrajectoryUpdate()
+    upd.source_robot_id, upd.destination_robot_id = "robot2", "robot1"
+    upd.sequence, upd.total_points, upd.full = 0, n, True
+    upd.segment.robot_id = "robot2"
+    upd.segment.x = array.array("f", np.linspace(12.0, 27.0, n, dtype=np.float32))
+    upd.segment.y = array.array("f", np.full(n, 15.0, np.float32))
+    upd.segment.stamps = array.array("d", np.linspace(0, 20, n))
+    return upd
+
+
+def test_a_held_back_peer_update_republishes_nothing_and_a_new_map_does(spawn, ros_node, model_dir):
+    """While a peer's prediction is held back (peer_refresh_period_s), its relay deliveries leave
+    the fused map as it was, so nothing is published again; the robot's own new map is."""
+    from ctramp_common.conversions import heightmap_from_msg, heightmap_to_msg
+    from ctramp_common.qos import MAP_QOS
+    from ctramp_msgs.msg import HeightMap, PeerTrajectoryUpdate
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    proc = spawn(_node_cmd(model_dir, region_threshold=0.0, min_period_s=0.0, peer_refresh_period_s=1000.0),
+                 name="inference")
+    got: list = []
+    node = ros_node.node
+    node.create_subscription(HeightMap, "/robot1/predicted_heightmap", got.append, MAP_QOS)
+    map_pub = node.create_publisher(HeightMap, "/robot1/elevation_map", MAP_QOS)
+    peer_pub = node.create_publisher(PeerTrajectoryUpdate, "/robot1/peer_trajectories",
+                                     QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+    observed = _observed_map()
+    map_pub.publish(heightmap_to_msg(observed, RES, 1.0))
+    assert ros_node.spin_until(lambda: peer_pub.get_subscription_count() > 0, 60.0), proc.log_path.read_text()
+    peer_pub.publish(_peer_update(40))
+    assert ros_node.spin_until(lambda: len(got) == 1, 30.0), proc.log_path.read_text()
+
+    peer_pub.publish(_peer_update(44))          # grown, but held back for 1000 s
+    ros_node.spin_until(lambda: len(got) > 1, 2.0)
+    assert len(got) == 1, "a held-back peer update republished the same fused map"
+
+    observed[:, CELLS // 3] = 0.1                # the robot's own map grew
+    map_pub.publish(heightmap_to_msg(observed, RES, 2.0))
+    assert ros_node.spin_until(lambda: len(got) == 2, 30.0), proc.log_path.read_text()
+    known = ~np.isnan(observed)
+    np.testing.assert_array_equal(heightmap_from_msg(got[-1]).elevation[known], observed[known])
+    assert proc.poll() is None
+
+
 def test_missing_model_exits_2_naming_file(spawn, tmp_path):
     proc = spawn(_node_cmd(tmp_path / "no_models"), name="inference_missing")
     assert proc.wait(timeout=60) == 2

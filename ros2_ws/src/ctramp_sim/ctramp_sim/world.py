@@ -26,7 +26,8 @@ of cell (i, j) = ((i + 0.5) * res, (j + 0.5) * res, heights[j, i]); robots colli
 it, with each other and with added boxes. Robots are driven through their wheels
 (VELOCITY_CONTROL with a torque limit); a yaw-rate PI loop compensates skid-steer slip.
 
-Sensing uses a second pybullet client that is never stepped: a triangle-mesh copy of the
+Sensing uses a second pybullet client that is never stepped (ctramp_sim.ray_scene: a closed
+world hands it on to the next world on the same terrain): a triangle-mesh copy of the
 terrain (split along the same diagonals as the heightfield), copies of added boxes, and
 one proxy per robot whose pose is synchronised before each scan. Ray casts there are
 2-3x faster than in the physics client, where every ray also traverses the heightfield.
@@ -35,6 +36,7 @@ end points are constant arrays computed once.
 """
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -46,10 +48,12 @@ from ctramp_sim.horizon_raycast import MAX_MOUNT_PITCH_DEG, HorizonRayCaster
 from ctramp_sim.jackal import WHEEL_JOINTS, JackalSpec, chassis_box, clamp_cmd, skid_steer_wheel_speeds, urdf_path
 from ctramp_sim.lidar import MAX_RAYS_PER_BATCH, LidarConfig, LidarModel, LidarScan
 from ctramp_sim.odometry import OdomSample, Pose3D, Twist3D
+from ctramp_sim import ray_scene
 from ctramp_sim.pybullet_loader import pb   # pybullet loads with the first world; its banner goes to the log
 from ctramp_sim.terrain import Terrain
 
 MAX_ROBOTS = 6
+_BODY, _FRACTION = operator.itemgetter(0), operator.itemgetter(2)   # of a rayTestBatch result
 RAY_CASTERS = ("pybullet", "heightfield", "horizon")  # LiDAR back ends, see scan()
 
 
@@ -101,7 +105,7 @@ class SimWorld:
             raise ValueError("start poses must be finite")
         self.terrain, self.physics, self.spec, self.lidar_cfg = terrain, physics, spec, lidar_cfg
         self._client = pb.connect(pb.GUI if gui else pb.DIRECT)
-        self._ray_client = pb.connect(pb.DIRECT)
+        self._ray_client, self.ray_mesh_body, self._ray_key = ray_scene.acquire(terrain)
         self._pb = dict(physicsClientId=self._client)
         self._rays = dict(physicsClientId=self._ray_client)
         pb.setGravity(0, 0, -9.81, **self._pb)
@@ -110,7 +114,6 @@ class SimWorld:
         self._steps = 0
         self._control_every = max(1, int(round(physics.physics_hz / physics.control_hz)))
         self.heightfield_body = self._add_heightfield(terrain)
-        self.ray_mesh_body = self._add_ray_mesh(terrain)
         self._robots: list[int] = []
         self._proxies: list[int] = []
         self._proxies_synced_at = -1
@@ -139,27 +142,14 @@ class SimWorld:
         ny, nx = h.shape
         res = terrain.resolution_m
         shape = pb.createCollisionShape(
-            pb.GEOM_HEIGHTFIELD, meshScale=[res, res, 1.0], heightfieldData=h.astype(np.float32).ravel(order="C"),
+            pb.GEOM_HEIGHTFIELD, meshScale=[res, res, 1.0],
+            heightfieldData=h.astype(np.float32).ravel(order="C").tolist(),   # a list reads 2x faster than an array
             numHeightfieldRows=nx, numHeightfieldColumns=ny, **self._pb)
         # Bullet centres the vertex grid on the body origin and re-centres the height range.
         z = (float(h.min()) + float(h.max())) / 2
         body = pb.createMultiBody(0, shape, basePosition=[nx * res / 2, ny * res / 2, z], **self._pb)
         pb.changeDynamics(body, -1, lateralFriction=1.0, **self._pb)
         return body
-
-    def _add_ray_mesh(self, terrain: Terrain) -> int:
-        h = terrain.heights
-        ny, nx = h.shape
-        res = terrain.resolution_m
-        ii, jj = np.meshgrid(np.arange(nx), np.arange(ny))  # (ny, nx) each
-        vertices = np.stack([(ii + 0.5) * res, (jj + 0.5) * res, h], axis=-1).reshape(-1, 3)
-        v = (jj[:-1, :-1] * nx + ii[:-1, :-1]).ravel()  # lower-left vertex of each quad
-        # Split each quad along (i+1, j)-(i, j+1), as Bullet's heightfield does.
-        tris = np.concatenate([np.stack([v, v + 1, v + nx], 1), np.stack([v + 1, v + nx + 1, v + nx], 1)])
-        shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=vertices.tolist(),
-                                        indices=tris.ravel().astype(int).tolist(),
-                                        flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, **self._rays)
-        return pb.createMultiBody(0, shape, basePosition=[0, 0, 0], **self._rays)
 
     def _ground_under(self, x: float, y: float, radius_m: float) -> float:
         res = self.terrain.resolution_m
@@ -297,8 +287,8 @@ class SimWorld:
             hits = pb.rayTestBatch(starts[lo:lo + MAX_RAYS_PER_BATCH], ends[lo:lo + MAX_RAYS_PER_BATCH],
                                    parentObjectUniqueId=parent, parentLinkIndex=-1,
                                    numThreads=self.lidar_cfg.num_threads, **self._rays)
-            bodies.append(np.fromiter((h[0] for h in hits), np.int64, len(hits)))
-            fractions.append(np.fromiter((h[2] for h in hits), np.float64, len(hits)))
+            bodies.append(np.fromiter(map(_BODY, hits), np.int64, len(hits)))
+            fractions.append(np.fromiter(map(_FRACTION, hits), np.float64, len(hits)))
         if not bodies:
             return np.zeros(0, np.int64), np.zeros(0)
         return np.concatenate(bodies), np.concatenate(fractions)
@@ -363,9 +353,10 @@ class SimWorld:
 
     # ----------------------------------------------------------------- lifetime
     def close(self) -> None:
-        for client in (self._client, self._ray_client):
-            if client is not None and pb.isConnected(client):
-                pb.disconnect(client)
+        if self._client is not None and pb.isConnected(self._client):
+            pb.disconnect(self._client)
+        if self._ray_client is not None:
+            ray_scene.release(self._ray_client, self.ray_mesh_body, self._ray_key)   # the next world's
         self._client = self._ray_client = None
 
     def __enter__(self) -> "SimWorld":
