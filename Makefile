@@ -60,7 +60,8 @@ $(VENV)/.deps-stamp: requirements.txt requirements-build.txt | $(PY)
 
 $(VENV)/.pkgs-stamp: $(VENV)/.deps-stamp $(foreach p,$(PKGS),$(p)/setup.py $(p)/package.xml)
 	$(PY) -m pip install -q --no-deps --no-build-isolation $(foreach p,$(PKGS),-e $(p))
-	$(PY) -c "from ctramp_navigation.planner_kernels import warm_up; warm_up()"   # numba's cache, once
+	$(PY) -c "from ctramp_navigation import planner_kernels; from ctramp_sim import horizon_kernels; \
+		planner_kernels.warm_up(); horizon_kernels.warm_up()"   # numba's cache, once
 	touch $@
 
 # Optional extras that only the tests need (make run does without): Ray for --ray.

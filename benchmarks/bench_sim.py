@@ -3,18 +3,23 @@
     .venv/bin/python benchmarks/bench_sim.py                      # 1, 2, 6 robots, 240 Hz
     .venv/bin/python benchmarks/bench_sim.py --robots 2 --physics-hz 120 --substeps 2 --threads 2
     .venv/bin/python benchmarks/bench_sim.py --robots 2 6 --ray-caster pybullet heightfield horizon
+    .venv/bin/python benchmarks/bench_sim.py --robots 6 --ray-caster horizon horizon-numpy --sim-s 3
 
 Each configuration drives every robot in a slow circle for --sim-s seconds of sim time
 with a 5,760-ray LiDAR at 10 Hz per robot (scans batched with scan_all), --repeats
 times; prints the medians. The ray casters alternate within each repeat (same seed), so a
-load that changes during the run weighs on all of them alike.
+load that changes during the run weighs on all of them alike. "horizon-numpy" is the horizon
+caster on its numpy path (CTRAMP_HORIZON_KERNEL=numpy), "horizon" its compiled one where numba
+is installed.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import statistics
 import time
+from typing import Iterator
 
 import numpy as np
 
@@ -22,7 +27,22 @@ from ctramp_common.sysinfo import cpu_model
 from ctramp_sim.lidar import LidarConfig
 from ctramp_sim.terrain import TerrainConfig, generate_terrain
 from ctramp_navigation.traversability import largest_traversable_region, sample_points
+from ctramp_sim.horizon_raycast import KERNEL_ENV
 from ctramp_sim.world import RAY_CASTERS, PhysicsConfig, SimWorld
+
+
+@contextlib.contextmanager
+def _horizon_kernel(numpy_path: bool) -> Iterator[None]:
+    """CTRAMP_HORIZON_KERNEL, which HorizonRayCaster reads when it is made: numpy or compiled."""
+    saved = os.environ.pop(KERNEL_ENV, None)
+    if numpy_path:
+        os.environ[KERNEL_ENV] = "numpy"
+    try:
+        yield
+    finally:
+        os.environ.pop(KERNEL_ENV, None)
+        if saved is not None:
+            os.environ[KERNEL_ENV] = saved
 
 
 def run_once(n_robots: int, sim_s: float, physics: PhysicsConfig, lidar: LidarConfig, seed: int,
@@ -31,7 +51,9 @@ def run_once(n_robots: int, sim_s: float, physics: PhysicsConfig, lidar: LidarCo
     region = largest_traversable_region(terrain)
     xy = sample_points(region, n_robots, 3.0, np.random.default_rng(seed), terrain.resolution_m)
     starts = [(x, y, 0.0) for x, y in xy]
-    with SimWorld(terrain, starts, lidar, physics=physics, ray_caster=ray_caster) as world:
+    with _horizon_kernel(ray_caster == "horizon-numpy"):
+        world = SimWorld(terrain, starts, lidar, physics=physics, ray_caster=ray_caster.removesuffix("-numpy"))
+    with world:
         for k in range(n_robots):
             world.set_cmd_vel(k, 0.5, 0.3)
         physics_s = scan_s = scan_cpu_s = physics_cpu_s = 0.0
@@ -66,7 +88,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--substeps", type=int, default=1)
     ap.add_argument("--threads", type=int, default=2, help="rayTestBatch threads")
     ap.add_argument("--horizontal-steps", type=int, default=360)
-    ap.add_argument("--ray-caster", nargs="+", default=["pybullet"], choices=list(RAY_CASTERS))
+    ap.add_argument("--ray-caster", nargs="+", default=["pybullet"], choices=[*RAY_CASTERS, "horizon-numpy"])
     args = ap.parse_args(argv)
     physics = PhysicsConfig(physics_hz=args.physics_hz, substeps=args.substeps)
     lidar = LidarConfig(horizontal_steps=args.horizontal_steps, num_threads=args.threads)

@@ -32,19 +32,32 @@ those with the heightfield or pybullet caster, which are exact per ray.
 
 Boxes (static obstacles, other robots' chassis) are intersected exactly (heightfield_raycast.
 box_hits) on the rays of the azimuths that can reach them.
+
+Two paths compute the same hits. Where numba is installed, cast() runs compiled loops
+(ctramp_sim.horizon_kernels: each track's crossings walked in order, with the same float
+operations as the numpy steps described above, about 5x less CPU per scan); CTRAMP_HORIZON_KERNEL=
+numpy or HorizonRayCaster(..., compiled=False) selects the numpy path, also the fallback without
+numba. A sensor off the grid and beams steeper than the slope keys take the per-ray march either way.
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
+from ctramp_sim import horizon_kernels
 from ctramp_sim.heightfield_raycast import NO_HIT, TERRAIN, HeightfieldRayCaster, box_hits
+from ctramp_sim.horizon_kernels import KEY_LOW as _KEY_LOW, KEY_SCALE as _KEY_SCALE, KEY_TOP as _KEY_TOP
+from ctramp_sim.horizon_kernels import OWN_TRACKS_AT_ONCE as _OWN_TRACKS_AT_ONCE, SLOPE_LIMIT as _SLOPE_LIMIT
 
-_SLOPE_LIMIT = 4.0           # slopes are clipped to +-this; steeper beams (> 76 deg) are marched
-_KEY_SCALE = 2.0 ** 15       # slope quantum of the integer keys: 3e-5, 0.4 mm of height at 12 m
 _KEY_GAP = 2 ** 18           # > 2 * _SLOPE_LIMIT * _KEY_SCALE: the key range of one track
-_OWN_TRACKS_AT_ONCE = 128    # up to this many rays on their own track: one pass to max range
 MAX_MOUNT_PITCH_DEG = 20.0   # steeper mounts: heightfield or pybullet (see the module docstring)
-_KEY_LOW, _KEY_TOP = np.float32(_SLOPE_LIMIT * _KEY_SCALE), np.float32(2 * _SLOPE_LIMIT * _KEY_SCALE - 1)
+KERNEL_ENV = "CTRAMP_HORIZON_KERNEL"   # "numpy": the numpy path even where numba is installed
+
+
+def _kernel_array(a: np.ndarray) -> np.ndarray:
+    """C-ordered and writable: the array type the kernels were compiled for (no compile at run time)."""
+    return np.require(a, requirements=["C", "W"])
 
 
 class HorizonRayCaster:
@@ -52,11 +65,20 @@ class HorizonRayCaster:
 
     directions: (tracks * channels, 3) world-frame unit vectors, track-major (consecutive
     ``channels`` rays share an azimuth), as LidarModel.directions rotated to the map.
+    compiled: the numba loops (horizon_kernels; None: where numba is installed, unless the
+    environment sets CTRAMP_HORIZON_KERNEL=numpy) or the numpy path, which gives the same hits.
     """
 
-    def __init__(self, heights: np.ndarray, resolution_m: float, channels: int) -> None:
+    def __init__(self, heights: np.ndarray, resolution_m: float, channels: int, compiled: bool | None = None) -> None:
         if channels < 1:
             raise ValueError(f"channels must be >= 1, got {channels}")
+        if compiled is None:
+            compiled = horizon_kernels.COMPILED and os.environ.get(KERNEL_ENV, "") != "numpy"
+        elif compiled and not horizon_kernels.COMPILED:
+            raise ValueError("compiled=True needs numba, which is not installed")
+        self.compiled = bool(compiled)
+        if self.compiled:
+            horizon_kernels.warm_up()     # loads the cached machine code now, not at the first scan
         self._surface = HeightfieldRayCaster(heights, resolution_m)    # the triangles; a march off the grid
         self.heights, self.res, self.channels = self._surface.heights, self._surface.res, int(channels)
         h = self.heights
@@ -73,6 +95,12 @@ class HorizonRayCaster:
         # (height, rise) of each vertex as one 8-byte item per family: one gather per crossing
         self._pairs = [np.ascontiguousarray(np.stack([h.ravel(), rise.ravel()], axis=1)).view(np.int64).ravel()
                        for rise in (self._dy, self._dx, self._diag)]
+        # The compiled path's: height and the three rises per vertex (one cache line serves the
+        # crossings and the triangle at a vertex), and the triangles' tile map.
+        vertices = np.ascontiguousarray(np.stack([h, self._dy, self._dx, self._diag], axis=-1)).ravel()
+        surface = self._surface
+        self._grid = (vertices, self._nx, self._ny, self.res, surface._tile_max, surface._ntx, surface._nty,
+                      surface.tile_cells)
         self.own_track_rays = 0     # rays of the last cast() that needed their own track (tilt)
 
     # --------------------------------------------------------------- tracks
@@ -163,6 +191,11 @@ class HorizonRayCaster:
             # Off the terrain (a robot that drove over the edge): rays may pass under the mesh's
             # edge, which the tracks (rays that start above the ground) do not model; march them.
             return self._march(o, d, min_range_m, max_range_m)
+        if self.compiled:
+            out, slope, own = horizon_kernels.cast_tracks(self._grid, _kernel_array(o), _kernel_array(d), self.channels,
+                                                          float(min_range_m), float(max_range_m))
+            self.own_track_rays = int(own)
+            return self._march_steep(o, d, slope, out, min_range_m, max_range_m)
         tracks = n // self.channels
         horiz = np.maximum(np.hypot(d[:, 0], d[:, 1]), np.float32(1e-6))           # (N,)
         slope = d[:, 2] / horiz                                                       # tan(world elevation)
@@ -196,6 +229,10 @@ class HorizonRayCaster:
             # Not solved on the triangle before an exact candidate: a segment shorter than the 1 mm
             # probe offset, or rounding at its end; the candidate itself is then within ~1 mm.
             out[bad[still]] = own[still] / horiz[bad[still]]
+        return self._march_steep(o, d, slope, out, min_range_m, max_range_m)
+
+    def _march_steep(self, o: np.ndarray, d: np.ndarray, slope: np.ndarray, out: np.ndarray, min_range_m: float,
+                     max_range_m: float) -> np.ndarray:
         steep = np.flatnonzero(np.abs(slope) > 0.99 * _SLOPE_LIMIT)    # > 76 deg: beyond the slope keys
         if steep.size:
             out[steep] = self._march(o, d[steep], min_range_m, max_range_m)
@@ -257,7 +294,13 @@ class HorizonRayCaster:
         o = np.asarray(origin, np.float64)
         d = np.asarray(directions, np.float64)
         span = max_range_m - min_range_m
-        ranges = self.cast_terrain(o, d, min_range_m, max_range_m).astype(np.float64)
+        ranges = self.cast_terrain(o, d, min_range_m, max_range_m)
+        if self.compiled:
+            centres, rotations, halves = (np.array([box[k] for box in boxes], np.float64).reshape((-1,) + shape)
+                                          for k, shape in enumerate([(3,), (3, 3), (3,)]))
+            return horizon_kernels.hit_boxes(_kernel_array(o), _kernel_array(d), ranges, float(min_range_m),
+                                             float(max_range_m), centres, rotations, halves)
+        ranges = ranges.astype(np.float64)
         fraction = (ranges - min_range_m) / span
         kind = np.where(np.isnan(fraction), NO_HIT, TERRAIN)
         fraction = np.where(np.isnan(fraction), np.inf, np.maximum(fraction, 0.0))

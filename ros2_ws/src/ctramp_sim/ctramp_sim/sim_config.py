@@ -56,8 +56,8 @@ PARAMETERS: dict[str, tuple[object, str]] = {
     "lidar_mount_height_m": (DEFAULT_LIDAR_HEIGHT_M, "LiDAR optical centre above level ground [m] (the Jackal's "
                                                      "chassis top is 0.25 m); published on /tf_static"),
     "lidar_dropout_prob": (0.0, "probability that a LiDAR return is lost"),
-    "lidar_ray_caster": ("horizon", "LiDAR ray caster: horizon (numpy, one ground track per azimuth; 2.4-2.7x "
-                                    "less CPU than pybullet), heightfield (numpy, per ray) or pybullet (rayTestBatch on "
+    "lidar_ray_caster": ("horizon", "LiDAR ray caster: horizon (compiled with numba, one ground track per "
+                                    "azimuth; about 5x less CPU per scan than pybullet), heightfield (numpy, per ray) or pybullet (rayTestBatch on "
                                     "the mesh; the only one that sees other robots' wheels, the others see their "
                                     "chassis box); docs/performance.md"),
     "lidar_stagger": (True, "spread the robots' scans over the LiDAR period (robot k of N starts k/N of a period "
