@@ -75,7 +75,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         f"recorder, 0..19 (default {DEFAULT_NICE}; 0 = all equal; docs/performance.md)")
     p.add_argument("--sched", choices=SCHED_POLICIES, default=DEFAULT_SCHED,
                    help="scheduling policy of those niced processes: batch = Linux SCHED_BATCH (a robot process "
-                        "woken by a message does not preempt the sim mid-tick), normal = the default policy "
+                        "woken by a message does not preempt the sim mid-tick), normal = Linux's default policy "
                         f"(default {DEFAULT_SCHED}; docs/performance.md)")
     p.add_argument("--log-dir", type=Path, default=None,
                    help="also write each child's log here; runs (with their map checkpoints) live in "

@@ -21,12 +21,11 @@ On 2 cores shared by eight processes the sim then gets the CPU when its tick is 
 robots' work, which follows sim time, fills the rest (docs/performance.md, change 9). A composed
 process takes the lowest niceness of its nodes (``all`` holds the sim: niceness 0).
 
-Scheduling policy (run_stack.py --sched, default batch): the niced processes also run as Linux
-SCHED_BATCH. A robot process sleeps between messages, so under the default policy the kernel
-lets it preempt the sim the moment one of the sim's publishes wakes it, mid-tick; with six
-robots the sim then waited for a core 57 % of its wall time while the robots ran
-(docs/performance.md). A batch process is never woken into preemption; it gets its CPU share
-(still weighted by its niceness) when the sim's tick is done.
+Scheduling policy (run_stack.py --sched, default normal): ``batch`` also runs the niced processes
+as Linux SCHED_BATCH, so that a robot process woken by one of the sim's publishes is not let
+preempt the sim mid-tick. Measured with six robots on a 2-core AMD EPYC it made no difference
+within run-to-run noise (RTF 0.90 and 1.00 against 0.98 and 0.97; docs/performance.md), so it is
+an option, not the default.
 """
 from __future__ import annotations
 
@@ -38,7 +37,7 @@ COMPOSE_MODES = ("none", "robot", "all")
 DEFAULT_COMPOSE = "robot"
 DEFAULT_NICE = 5
 SCHED_POLICIES = ("batch", "normal")
-DEFAULT_SCHED = "batch"
+DEFAULT_SCHED = "normal"
 
 # node module -> (Node class, exceptions that mean a configuration error), as in each main()
 NODE_CLASSES: dict[str, tuple[str, tuple[str, ...]]] = {

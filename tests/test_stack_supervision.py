@@ -183,16 +183,16 @@ def test_every_process_but_the_sim_and_recorder_runs_at_the_nice_level(tmp_path)
     assert sup_mod.with_niceness(["python", "-m", "x"], 0) == ["python", "-m", "x"]
 
 
-def test_the_niced_processes_run_as_sched_batch_unless_told_otherwise(tmp_path):
+def test_sched_batch_runs_the_niced_processes_as_sched_batch(tmp_path):
     import os
     import subprocess
     from ctramp_stack.compose import compose
 
-    args = run_stack.parse_args(["--robots", "2", "--record", str(tmp_path / "bag")])
+    args = run_stack.parse_args(["--robots", "2", "--record", str(tmp_path / "bag"), "--sched", "batch"])
     batch = {s.name: s.batch for s in compose(build_specs(args), "robot")}
     assert batch == {"sim": False, "robot1": True, "robot2": True, "relay": True, "recorder": False}
     assert {s.name: s.batch for s in compose(build_specs(args), "all")} == {"stack": False, "recorder": False}
-    assert not any(s.batch for s in build_specs(run_stack.parse_args(["--sched", "normal"])))
+    assert not any(s.batch for s in build_specs(run_stack.parse_args([])))            # the default: normal
     argv = sup_mod.with_niceness([sys.executable, "-c", "import os; print(os.sched_getscheduler(0), os.nice(0))"],
                                  5, batch=True)
     assert argv[:3] == ["chrt", "--batch", "0"]
