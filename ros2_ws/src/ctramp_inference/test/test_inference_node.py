@@ -32,9 +32,8 @@ def _node_cmd(model_dir, **params):
 def test_predicts_beyond_own_observations(spawn, ros_node, model_dir):
     from ctramp_common.conversions import heightmap_from_msg, heightmap_to_msg
     from ctramp_common.qos import MAP_QOS
-    from ctramp_msgs.msg import HeightMap, PeerTrajectoryUpdate
+    from ctramp_msgs.msg import HeightMap
     from nav_msgs.msg import OccupancyGrid
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     proc = spawn(_node_cmd(model_dir, region_threshold=0.0, min_period_s=0.0), name="inference")
     got: dict[str, object] = {}
@@ -44,22 +43,12 @@ def test_predicts_beyond_own_observations(spawn, ros_node, model_dir):
     node.create_subscription(OccupancyGrid, "/robot1/predicted_map", lambda m: got.__setitem__("map", m), MAP_QOS)
     node.create_subscription(OccupancyGrid, "/robot1/working_obstacles",
                              lambda m: got.__setitem__("working", m), MAP_QOS)
-    map_pub = node.create_publisher(HeightMap, "/robot1/elevation_map", MAP_QOS)
-    peer_pub = node.create_publisher(PeerTrajectoryUpdate, "/robot1/peer_trajectories",
-                                     QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+    map_pub, peer_pub = _input_publishers(node)
     observed = _observed_map()
     map_pub.publish(heightmap_to_msg(observed, RES, 1.0))
     assert ros_node.spin_until(lambda: peer_pub.get_subscription_count() > 0, 60.0), proc.log_path.read_text()
 
-    upd = PeerTrajectoryUpdate()
-    upd.source_robot_id, upd.destination_robot_id = "robot2", "robot1"
-    upd.sequence, upd.total_points, upd.full = 0, 40, True
-    xs = np.linspace(12.0, 27.0, 40, dtype=np.float32)
-    upd.segment.robot_id = "robot2"
-    upd.segment.x = array.array("f", xs)
-    upd.segment.y = array.array("f", np.full(40, 15.0, np.float32))
-    upd.segment.stamps = array.array("d", np.linspace(0, 20, 40))
-    peer_pub.publish(upd)
+    peer_pub.publish(_peer_update(40))
     assert ros_node.spin_until(lambda: len(got) == 3, 30.0), (sorted(got), proc.log_path.read_text())
 
     pred = heightmap_from_msg(got["height"])
@@ -71,6 +60,16 @@ def test_predicts_beyond_own_observations(spawn, ros_node, model_dir):
     grid = np.frombuffer(got["map"].data, np.int8).reshape(CELLS, CELLS)
     assert np.all(grid[predicted] >= 0) and np.all(grid[~known & ~predicted] == -1)
     assert proc.poll() is None
+
+
+def _input_publishers(node):
+    """(elevation_map, peer_trajectories) publishers of /robot1, with the QoS the node subscribes."""
+    from ctramp_common.qos import MAP_QOS
+    from ctramp_msgs.msg import HeightMap, PeerTrajectoryUpdate
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    return (node.create_publisher(HeightMap, "/robot1/elevation_map", MAP_QOS),
+            node.create_publisher(PeerTrajectoryUpdate, "/robot1/peer_trajectories",
+                                  QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)))
 
 
 def _peer_update(n: int):
@@ -90,17 +89,14 @@ def test_a_held_back_peer_update_republishes_nothing_and_a_new_map_does(spawn, r
     the fused map as it was, so nothing is published again; the robot's own new map is."""
     from ctramp_common.conversions import heightmap_from_msg, heightmap_to_msg
     from ctramp_common.qos import MAP_QOS
-    from ctramp_msgs.msg import HeightMap, PeerTrajectoryUpdate
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from ctramp_msgs.msg import HeightMap
 
     proc = spawn(_node_cmd(model_dir, region_threshold=0.0, min_period_s=0.0, peer_refresh_period_s=1000.0),
                  name="inference")
     got: list = []
     node = ros_node.node
     node.create_subscription(HeightMap, "/robot1/predicted_heightmap", got.append, MAP_QOS)
-    map_pub = node.create_publisher(HeightMap, "/robot1/elevation_map", MAP_QOS)
-    peer_pub = node.create_publisher(PeerTrajectoryUpdate, "/robot1/peer_trajectories",
-                                     QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+    map_pub, peer_pub = _input_publishers(node)
     observed = _observed_map()
     map_pub.publish(heightmap_to_msg(observed, RES, 1.0))
     assert ros_node.spin_until(lambda: peer_pub.get_subscription_count() > 0, 60.0), proc.log_path.read_text()
