@@ -211,7 +211,7 @@ class InferenceNode(Node):
         for peer in sorted(peers, key=lambda q: -self.peer_grown_at.get(q, 0.0)):
             xy = self.peer_points(peer)[:, :2]
             pred = self.cache.lookup(peer, inputs[peer], geometry, len(xy), now_s)
-            if pred is None or peer not in self.peer_serial:
+            if pred is None:
                 pred = predict_windowed(self.predictor, observed, geometry, xy, region_threshold=self.region_threshold)
                 self.cache.store(peer, inputs[peer], geometry, len(xy), now_s, pred)
                 self.serial += 1

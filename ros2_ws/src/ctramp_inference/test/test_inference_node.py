@@ -29,7 +29,7 @@ def _node_cmd(model_dir, **params):
     return args
 
 
-def test_predicts_beyond_own_observations(spawn, ros_node, model_dir):
+def test_predicts_beyond_own_observations(spawn, ros_node, model_dir, peer_update, input_publishers):
     from ctramp_common.conversions import heightmap_from_msg, heightmap_to_msg
     from ctramp_common.qos import MAP_QOS
     from ctramp_msgs.msg import HeightMap
@@ -43,12 +43,12 @@ def test_predicts_beyond_own_observations(spawn, ros_node, model_dir):
     node.create_subscription(OccupancyGrid, "/robot1/predicted_map", lambda m: got.__setitem__("map", m), MAP_QOS)
     node.create_subscription(OccupancyGrid, "/robot1/working_obstacles",
                              lambda m: got.__setitem__("working", m), MAP_QOS)
-    map_pub, peer_pub = _input_publishers(node)
+    map_pub, peer_pub = input_publishers(node)
     observed = _observed_map()
     map_pub.publish(heightmap_to_msg(observed, RES, 1.0))
     assert ros_node.spin_until(lambda: peer_pub.get_subscription_count() > 0, 60.0), proc.log_path.read_text()
 
-    peer_pub.publish(_peer_update(40))
+    peer_pub.publish(peer_update(40))
     assert ros_node.spin_until(lambda: len(got) == 3, 30.0), (sorted(got), proc.log_path.read_text())
 
     pred = heightmap_from_msg(got["height"])
@@ -62,29 +62,8 @@ def test_predicts_beyond_own_observations(spawn, ros_node, model_dir):
     assert proc.poll() is None
 
 
-def _input_publishers(node):
-    """(elevation_map, peer_trajectories) publishers of /robot1, with the QoS the node subscribes."""
-    from ctramp_common.qos import MAP_QOS
-    from ctramp_msgs.msg import HeightMap, PeerTrajectoryUpdate
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    return (node.create_publisher(HeightMap, "/robot1/elevation_map", MAP_QOS),
-            node.create_publisher(PeerTrajectoryUpdate, "/robot1/peer_trajectories",
-                                  QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)))
-
-
-def _peer_update(n: int):
-    from ctramp_msgs.msg import PeerTrajectoryUpdate
-    upd = PeerTrajectoryUpdate()
-    upd.source_robot_id, upd.destination_robot_id = "robot2", "robot1"
-    upd.sequence, upd.total_points, upd.full = 0, n, True
-    upd.segment.robot_id = "robot2"
-    upd.segment.x = array.array("f", np.linspace(12.0, 27.0, n, dtype=np.float32))
-    upd.segment.y = array.array("f", np.full(n, 15.0, np.float32))
-    upd.segment.stamps = array.array("d", np.linspace(0, 20, n))
-    return upd
-
-
-def test_a_held_back_peer_update_republishes_nothing_and_a_new_map_does(spawn, ros_node, model_dir):
+def test_a_held_back_peer_update_republishes_nothing_and_a_new_map_does(spawn, ros_node, model_dir, peer_update,
+                                                                      input_publishers):
     """While a peer's prediction is held back (peer_refresh_period_s), its relay deliveries leave
     the fused map as it was, so nothing is published again; the robot's own new map is."""
     from ctramp_common.conversions import heightmap_from_msg, heightmap_to_msg
@@ -96,14 +75,14 @@ def test_a_held_back_peer_update_republishes_nothing_and_a_new_map_does(spawn, r
     got: list = []
     node = ros_node.node
     node.create_subscription(HeightMap, "/robot1/predicted_heightmap", got.append, MAP_QOS)
-    map_pub, peer_pub = _input_publishers(node)
+    map_pub, peer_pub = input_publishers(node)
     observed = _observed_map()
     map_pub.publish(heightmap_to_msg(observed, RES, 1.0))
     assert ros_node.spin_until(lambda: peer_pub.get_subscription_count() > 0, 60.0), proc.log_path.read_text()
-    peer_pub.publish(_peer_update(40))
+    peer_pub.publish(peer_update(40))
     assert ros_node.spin_until(lambda: len(got) == 1, 30.0), proc.log_path.read_text()
 
-    peer_pub.publish(_peer_update(44))          # grown, but held back for 1000 s
+    peer_pub.publish(peer_update(44))          # grown, but held back for 1000 s
     ros_node.spin_until(lambda: len(got) > 1, 2.0)
     assert len(got) == 1, "a held-back peer update republished the same fused map"
 

@@ -2,7 +2,6 @@
 read-only ones are refused, bad values are refused by name and range (the old value stays), a new
 working_min_confidence changes working_obstacles at once, and a method whose weights are missing
 is refused while one whose weights are there is loaded."""
-import array
 import shutil
 
 import numpy as np
@@ -21,19 +20,6 @@ def test_parameter_table_lists_every_method():
     assert sorted(METHODS) == sorted(BUILT)
 
 
-def _peer_update(n: int = 40):
-    from ctramp_msgs.msg import PeerTrajectoryUpdate
-
-    upd = PeerTrajectoryUpdate()
-    upd.source_robot_id, upd.destination_robot_id = "robot2", "robot1"
-    upd.sequence, upd.total_points, upd.full = 0, n, True
-    upd.segment.robot_id = "robot2"
-    upd.segment.x = array.array("f", np.linspace(12.0, 27.0, n, dtype=np.float32))
-    upd.segment.y = array.array("f", np.full(n, 15.0, np.float32))
-    upd.segment.stamps = array.array("d", np.linspace(0, 20, n))
-    return upd
-
-
 def _expected_known(observed: np.ndarray, height_msg, min_confidence: float) -> np.ndarray:
     """Known cells of working_obstacles per ctramp_inference.fusion.working_obstacles."""
     from ctramp_common.conversions import heightmap_from_msg
@@ -43,7 +29,7 @@ def _expected_known(observed: np.ndarray, height_msg, min_confidence: float) -> 
     return ~np.isnan(observed) | (predicted & (pred.confidence >= min_confidence))
 
 
-def test_live_parameters_are_checked_and_applied(spawn, ros_node, tiny_models, tmp_path):
+def test_live_parameters_are_checked_and_applied(spawn, ros_node, tiny_models, tmp_path, peer_update):
     from ctramp_common.conversions import heightmap_to_msg, occupancy_grid_to_array
     from ctramp_common.parameter_client import get_parameters, set_parameters
     from ctramp_common.qos import MAP_QOS, PEER_QOS
@@ -87,7 +73,7 @@ def test_live_parameters_are_checked_and_applied(spawn, ros_node, tiny_models, t
     observed = np.full((CELLS, CELLS), np.nan, np.float32)
     observed[:, : CELLS // 3] = np.linspace(0.0, 0.3, CELLS, dtype=np.float32)[:, None]
     map_pub.publish(heightmap_to_msg(observed, RES, 1.0))
-    peer_pub.publish(_peer_update())
+    peer_pub.publish(peer_update())
     assert ros_node.spin_until(lambda: heights and working, 30.0), proc.log_path.read_text()
     strict = _expected_known(observed, heights[-1], 1.0)
     np.testing.assert_array_equal(occupancy_grid_to_array(working[-1]) >= 0, strict)
