@@ -140,9 +140,10 @@ def build_specs(args) -> list[ChildSpec]:
         if not args.no_inference:
             specs.append(ChildSpec(f"inference.{rid}", [py, "-m", "ctramp_inference.inference_node", *ros_args(
                 f"/{rid}", {**common, "model_dir": str(args.model_dir)}, pf)], restartable=True))
-    specs.append(ChildSpec("relay", [py, "-m", "ctramp_relay.relay_node", *ros_args(None, {
-        "use_sim_time": sim_time, "robot_ids": robots, "comm_range_m": float(args.comm_range)}, pf)],
-        restartable=True))  # rebuilds from the latched trajectory topics
+    if len(robots) >= 2:   # one robot has nobody to exchange trajectories with
+        specs.append(ChildSpec("relay", [py, "-m", "ctramp_relay.relay_node", *ros_args(None, {
+            "use_sim_time": sim_time, "robot_ids": robots, "comm_range_m": float(args.comm_range)}, pf)],
+            restartable=True))  # rebuilds from the latched trajectory topics
     if getattr(args, "viewer", None) is not None:  # its own process in every --compose mode
         specs.append(ChildSpec("viewer", [py, "-m", "ctramp_viewer.cli", "--port", str(args.viewer),
                                           "--host", getattr(args, "viewer_host", "127.0.0.1"),
@@ -273,6 +274,10 @@ def run(args) -> int:
     printer = Printer()
     printer.line(f"[run_stack] ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
                  f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}")
+    if args.robots == 1 and not args.no_inference:
+        printer.line("[run_stack] one robot: no peer trajectories to hear, so no relay and no inference node "
+                     "(as with --no-inference)")
+        args.no_inference = True
     if not args.no_inference:
         missing = missing_models(args.model_dir, args.params, args.robots)
         if missing:

@@ -146,6 +146,12 @@ def test_no_sim_runs_navigators_only_with_navigate():
     assert "navigator.robot1" in names and "navigator.robot2" in names and "sim" not in names
 
 
+def test_one_robot_runs_without_relay():
+    names = [s.name for s in build_specs(run_stack.parse_args(["--robots", "1", "--no-inference"]))]
+    assert names == ["sim", "mapping.robot1", "navigator.robot1"]
+    assert "relay" in [s.name for s in build_specs(run_stack.parse_args(["--robots", "2"]))]
+
+
 def test_selected_method_needs_only_its_files(tmp_path):
     robots = ["robot1", "robot2"]
     assert inference_methods(None, robots) == ["fill_residual"]   # ctramp_common.constants.DEFAULT_PREDICTION_METHOD
