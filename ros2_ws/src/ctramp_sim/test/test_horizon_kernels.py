@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ctramp_common.transforms import quat_to_rotation, quaternion_multiply, yaw_to_quat
 from ctramp_sim import horizon_kernels
 from ctramp_sim.horizon_kernels import OWN_TRACKS_AT_ONCE
 from ctramp_sim.horizon_raycast import KERNEL_ENV, HorizonRayCaster
@@ -28,12 +29,8 @@ _CASTERS: dict[tuple[int, int], list[HorizonRayCaster]] = {}    # (compiled, num
 
 def rotation(yaw: float, tilt: float, tilt_axis: float) -> np.ndarray:
     """Yaw, then a tilt about the horizontal axis at angle tilt_axis (sensor -> map)."""
-    def rz(a: float) -> np.ndarray:
-        c, s = np.cos(a), np.sin(a)
-        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    c, s = np.cos(tilt), np.sin(tilt)
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-    return rz(tilt_axis) @ rx @ rz(-tilt_axis) @ rz(yaw)
+    axis = np.sin(tilt / 2) * np.array([np.cos(tilt_axis), np.sin(tilt_axis), 0.0])
+    return quat_to_rotation(quaternion_multiply(np.r_[axis, np.cos(tilt / 2)], yaw_to_quat(yaw)))
 
 
 def random_boxes(rng: np.random.Generator, position: np.ndarray, count: int) -> list:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ctramp_common.transforms import quat_to_rotation, quaternion_multiply, yaw_to_quat
 from ctramp_navigation.traversability import largest_traversable_region, sample_points
 from ctramp_sim.heightfield_raycast import NO_HIT, TERRAIN
 from ctramp_sim.horizon_raycast import HorizonRayCaster
@@ -24,12 +25,8 @@ CFG = LidarConfig(range_noise_sigma_m=0.0)
 
 def rotation(yaw: float, tilt: float, tilt_axis: float) -> np.ndarray:
     """Yaw, then a tilt about the horizontal axis at angle tilt_axis (sensor -> map)."""
-    def rz(a: float) -> np.ndarray:
-        c, s = np.cos(a), np.sin(a)
-        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    c, s = np.cos(tilt), np.sin(tilt)
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-    return rz(tilt_axis) @ rx @ rz(-tilt_axis) @ rz(yaw)
+    axis = np.sin(tilt / 2) * np.array([np.cos(tilt_axis), np.sin(tilt_axis), 0.0])
+    return quat_to_rotation(quaternion_multiply(np.r_[axis, np.cos(tilt / 2)], yaw_to_quat(yaw)))
 
 
 def compare(world: SimWorld, caster: HorizonRayCaster, position: np.ndarray, rot: np.ndarray,
