@@ -129,7 +129,8 @@ def goal_section(rows: list[dict], setting: str, timeout_s: float,
         summary[v] = {"n": len(rs), "success": succ, "median_time_s": med, "gain_vs_own": gain,
                       "collisions": sum(r["collisions"] for r in rs),
                       "bytes_median": float(np.median([r["bytes"] for r in rs])) if rs else math.nan,
-                      "median_diff_s": median_ci(diff)[0], "spl_mean": mean_ci(spl_vals)[0],
+                      "median_diff_s": median_ci(diff)[0], "median_diff_ci_s": median_ci(diff)[1:3],
+                      "spl_mean": mean_ci(spl_vals)[0],
                       "spl_diff_mean": mean_ci(spl_diff)[0]}
         lines.append(f"| {v} | {succ}/{len(rs)} | {_fmt(median_ci(vals))} | {_fmt(median_ci(diff))} | "
                      f"{_p_text(diff)} | {100 * gain:+.1f}% | {_fmt(median_ci([r['path_m'] for r in rs]))} | "
@@ -140,18 +141,30 @@ def goal_section(rows: list[dict], setting: str, timeout_s: float,
     who = ("robot 1", "robot 2") if team[0] == 2 else ("the robot", "its peers")
     lines += ["", f"Goals whose straight line from {who[0]} crosses obstacles {who[1]} saw: "
               f"{sum(crossing)}/{len(crossing)}.", ""]
-    return lines + _goal_targets(summary), summary
+    return lines + _goal_targets(summary, team[0]), summary
 
 
-def _goal_targets(s: dict) -> list[str]:
+# Acceptance targets (docs/targets.md): the share of map sharing's gain over own that the default
+# must recover in goal reaching (teams of four: GOAL_SHARE_TEAM4), and in exploration with the
+# margin over nearest frontier (MapEx's 25 %).
+GOAL_SHARE, GOAL_SHARE_TEAM4 = 0.7, 0.6
+EXPLORE_SHARE, EXPLORE_MARGIN = 0.7, 0.25
+
+
+def _goal_targets(s: dict, robots: int = 2) -> list[str]:
     if "map_share" not in s or "default" not in s:
         return []
     ceiling, gain = s["map_share"]["gain_vs_own"], s["default"]["gain_vs_own"]
     rec = gain / ceiling if ceiling > 0 else math.nan
     d, o, m = s["default"], s["own"], s["map_share"]
+    share = GOAL_SHARE_TEAM4 if robots >= 4 else GOAL_SHARE
+    lo, hi = d.get("median_diff_ci_s", (math.nan, math.nan))
     checks = [
         (f"ceiling: map_share gains {100 * ceiling:+.1f}% in median time over own", None),
-        (f"default recovers >= 50% of map_share's gain: {100 * rec:.0f}%", rec >= 0.5 if math.isfinite(rec) else False),
+        (f"default recovers >= {100 * share:.0f}% of map_share's gain: {100 * rec:.0f}%",
+         rec >= share if math.isfinite(rec) else False),
+        (f"paired median difference from own < 0 with its 95% CI excluding 0: {d['median_diff_s']:+.1f} s "
+         f"[{lo:.1f}, {hi:.1f}]", bool(math.isfinite(hi) and hi < 0.0)),
         (f"no more collisions than own: {d['collisions']} vs {o['collisions']}", d["collisions"] <= o["collisions"]),
         (f"no lower success rate than own: {d['success']}/{d['n']} vs {o['success']}/{o['n']}",
          d["success"] / max(d["n"], 1) >= o["success"] / max(o["n"], 1)),
@@ -214,14 +227,15 @@ def explore_section(rows: list[dict], team: TeamKey | None = None) -> tuple[list
         g = summary["predicted"]["gain_vs_nearest"]
         ms = summary.get("map_share", {}).get("gain_vs_nearest", math.nan)
         rec = g / ms if ms and ms > 0 else math.nan
-        # 15%, or half of map sharing's gain when that is smaller; never a loss
-        need = max(0.0, min(0.15, 0.5 * ms)) if math.isfinite(ms) else 0.15
-        ok = g >= need and g > 0.0
-        lines += ["Target: prediction-scored frontiers reach the coverage goal >= 15% sooner than nearest "
-                  f"frontier (or recover >= 50% of map sharing's gain if that is smaller; here >= {100 * need:.1f}%): "
-                  f"gain {100 * g:+.1f}%, map sharing {100 * ms:+.1f}%" +
-                  (f", recovered {100 * rec:.0f}%" if math.isfinite(rec) else "") +
-                  (" -- **met**" if ok else " -- **missed**"), ""]
+        lines += ["Targets:",
+                  f"- prediction-scored frontiers reach the coverage goal >= {100 * EXPLORE_MARGIN:.0f}% sooner than "
+                  f"nearest frontier: {100 * g:+.1f}%" + (" -- **met**" if g >= EXPLORE_MARGIN else " -- **missed**")]
+        if math.isfinite(ms):
+            ok = math.isfinite(rec) and rec >= EXPLORE_SHARE
+            lines.append(f"- and recover >= {100 * EXPLORE_SHARE:.0f}% of map sharing's gain ({100 * ms:+.1f}%): "
+                         + (f"{100 * rec:.0f}%" if math.isfinite(rec) else "undefined (map sharing gains nothing)")
+                         + (" -- **met**" if ok else " -- **missed**"))
+        lines.append("")
     return lines, summary
 
 

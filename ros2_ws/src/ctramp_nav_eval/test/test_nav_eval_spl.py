@@ -1,4 +1,4 @@
-"""SPL (success weighted by path length): the formula, and the report's SPL columns, target and team sections."""
+"""SPL (success weighted by path length): the formula, and the report's SPL columns, targets and team sections."""
 from __future__ import annotations
 
 import json
@@ -84,3 +84,43 @@ def test_report_has_a_section_per_team_setting_and_keeps_the_default_title(tmp_p
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert {"goals_default", "goals_default_robots3_range5_loss0.2",
             "goals_default_robots3_range20_loss0.2"} <= set(summary)
+
+
+def test_goal_targets_share_and_paired_difference(tmp_path):
+    # own 40-45 s, default 10 s faster in every environment, map sharing 12 s faster: 10/12 = 83 % of its gain
+    rows = []
+    for i in range(8):
+        own_t = 40.0 + i % 3
+        rows += [_goal_row(1_000_000 + i, "own", own_t, 0.5), _goal_row(1_000_000 + i, "default", own_t - 10.0, 0.6),
+                 _goal_row(1_000_000 + i, "map_share", own_t - 12.0, 0.7)]
+    report = _write_runs(tmp_path, rows)
+    assert "default recovers >= 70% of map_share's gain: 83% -- **met**" in report
+    assert "paired median difference from own < 0 with its 95% CI excluding 0: -10.0 s [-10.0, -10.0] -- **met**" in report
+    # a team of four is held to 60 %; a default no faster than own misses the paired-difference target
+    team = {"robots": 4, "comm_range_m": 10.0, "link_loss": 0.0}
+    rows = []
+    for i in range(6):
+        for k in range(1, 5):
+            rows += [_goal_row(1_000_000 + i, v, t, 0.5, robot=f"robot{k}", **team)
+                     for v, t in (("own", 40.0), ("default", 40.0), ("map_share", 30.0))]
+    report = _write_runs(tmp_path, rows)
+    assert "default recovers >= 60% of map_share's gain: 0% -- **missed**" in report
+    assert "paired median difference from own < 0 with its 95% CI excluding 0: +0.0 s [0.0, 0.0] -- **missed**" in report
+
+
+def _explore_row(seed: int, variant: str, t: float) -> dict:
+    return {"experiment": "explore", "seed": seed, "variant": variant, "density": 0.12, "unknown_cost": 0.0,
+            "time_limit_s": 150.0, "coverage_goal": 0.8, "time_to_goal_s": t, "times_s": [0.0, t],
+            "coverage": [0.0, 0.8], "end": "coverage_goal", "frontiers_reached": [5, 5], "collisions": 0,
+            "bytes": {"nearest_frontier": 0, "map_share": 12_000_000}.get(variant, 20_000)}
+
+
+def test_exploration_targets_margin_and_share(tmp_path):
+    rows = [_explore_row(1_000_000 + i, v, t) for i in range(5)
+            for v, t in (("nearest_frontier", 100.0), ("predicted", 80.0), ("map_share", 75.0))]
+    with (tmp_path / "runs.jsonl").open("w") as fh:
+        fh.write(json.dumps({"key": "explore/x", "wall_s": 1.0, "error": "", "rows": rows}) + "\n")
+    write_report(tmp_path, {"goal_timeout": 90.0})
+    report = (tmp_path / "report.md").read_text()
+    assert "reach the coverage goal >= 25% sooner than nearest frontier: +20.0% -- **missed**" in report
+    assert "and recover >= 70% of map sharing's gain (+25.0%): 80% -- **met**" in report
