@@ -25,7 +25,9 @@ last coverage.
 
 Writes <out>/live_ab.json (per seed: coverage with and without, difference, RTF, wall time and
 CPU of each run, its coverage series) and <out>/live_ab.md (per-seed table, median paired
-difference with its 95 % bootstrap CI, Wilcoxon p, the verdict), run_stack logs in <out>/logs/.
+difference with its 95 % bootstrap CI, Wilcoxon p, the verdict, and the time to 80 % coverage, the
+offline experiment's own measure, from the same runs), run_stack logs in <out>/logs/;
+--report-only rebuilds both from live_ab.json.
 The analysis is ctramp_nav_eval.live_ab. Quote figures with the CPU line it prints.
 """
 from __future__ import annotations
@@ -45,7 +47,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))   # ctramp_stack lives beside run_stack.py
 
 from ctramp_nav_eval.live_ab import (ALIGN_FROM, ALIGNS, EXPECT_SIGNS, WITH, WITHOUT, coverage_at, markdown,  # noqa: E402
-                                     seed_row, summarize)
+                                     seed_row, summarize, time_summary)
 from ctramp_stack.stack_process import StackProcess, cpu_model, stack_env, tree_cpu_seconds  # noqa: E402
 
 TEST_SEEDS_FROM = 1_000_000      # seeds below are (or may be) training environments
@@ -76,6 +78,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="error when no /clock comes within this long of the start [s of wall time] (default 180)")
     p.add_argument("--domain-id", type=int, default=None,
                    help="ROS_DOMAIN_ID of the stacks and this process, 0..101 (default: one from this pid)")
+    p.add_argument("--report-only", action="store_true",
+                   help="run nothing: rebuild <out>/live_ab.md (and the summaries in live_ab.json) from <out>/live_ab.json")
     p.add_argument("--stack-arg", action="append", default=[],
                    help="extra run_stack.py argument, e.g. --stack-arg=--comm-range=20 (repeat)")
     args = p.parse_args(argv)
@@ -267,8 +271,28 @@ def _commit() -> str:
     return (out or "unknown") + (" with local changes" if dirty else "")
 
 
+def write_report(out: Path, result: dict, expect_sign: str) -> str:
+    """The summaries into result, result to <out>/live_ab.json, the markdown to <out>/live_ab.md."""
+    result["summary"] = summarize(result["rows"], expect_sign)
+    result["time_to_goal"] = time_summary(result["rows"], result.get("align", "clock"))
+    (out / "live_ab.json").write_text(json.dumps(result, indent=1))
+    text = markdown(result)
+    (out / "live_ab.md").write_text(text)
+    return text
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.report_only:
+        path = args.out / "live_ab.json"
+        try:
+            result = json.loads(path.read_text())
+            text = write_report(args.out, result, args.expect_sign)
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            print(f"live_ab: cannot rebuild the report from {path}: {exc}", file=sys.stderr)
+            return 2
+        print(text)
+        return 0
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(args.domain_id))
     os.environ.pop("ROS_STATIC_PEERS", None)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -295,12 +319,9 @@ def main(argv: list[str] | None = None) -> int:
         if code:
             break
         result["rows"].append(seed_row(seed, runs[True], runs[False]))
-        result["summary"] = summarize(result["rows"], args.expect_sign)
-        (args.out / "live_ab.json").write_text(json.dumps(result, indent=1))
+        text = write_report(args.out, result, args.expect_sign)
     if not result["rows"]:
         return code or 1
-    text = markdown(result)
-    (args.out / "live_ab.md").write_text(text)
     print("\n" + text)
     print(f"live_ab: wrote {args.out / 'live_ab.json'} and {args.out / 'live_ab.md'}")
     return code

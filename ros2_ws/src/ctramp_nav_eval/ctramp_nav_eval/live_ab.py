@@ -8,6 +8,9 @@ with and without the prediction, paired by seed (plain numpy, no rclpy).
   difference has the sign of the offline exploration result (prediction-scored frontiers explore
   faster than nearest frontier, so +: more coverage with the prediction), and whether that is at
   least 7 in 10 of the seeds;
+- ``time_to_coverage`` / ``time_summary``: the offline exploration experiment's own measure from the
+  same runs, sim time until the team coverage first reached 80 %, paired the same way (the
+  verdict stays on the coverage at --at-s, the read-out fixed before the runs);
 - ``markdown``: the summary a user reads.
 
 What --at-s counts from (``ALIGNS``): ``mapping``, the sim time from which every robot of the run
@@ -32,6 +35,7 @@ EXPECT_SIGNS = ("+", "-")
 ALIGNS = ("mapping", "clock")
 ALIGN_FROM = {"mapping": "after every robot was mapping", "clock": "from the sim clock's start"}
 AGREE_TENTHS = 7          # the verdict wants the expected sign on >= 7 of every 10 seeds
+COVERAGE_GOAL = 0.8       # the offline exploration experiment's goal (run_stack --task explore's default)
 WITH, WITHOUT = "with_prediction", "without_prediction"
 
 
@@ -84,6 +88,41 @@ def summarize(rows: list[dict], expect_sign: str = "+") -> dict:
     return {"n_seeds": len(rows), "n_paired": n, "failed_seeds": [r["seed"] for r in rows if not _finite(r["difference"])],
             "median_difference": _json(med), "ci95": [_json(lo), _json(hi)], "wilcoxon_p": _json(p),
             "expect_sign": expect_sign, "sign_matches": matches, "needed": needed, "agrees": matches >= needed}
+
+
+def time_to_coverage(run: dict, goal: float = COVERAGE_GOAL, align: str = "mapping") -> tuple[float | None, bool]:
+    """(sim seconds of driving until the team coverage first reached goal, whether it did).
+
+    Driving counts from the run's start per align (its robots all mapping, or the clock's start).
+    A run that never reached the goal gets its whole observed driving time (censored, as the
+    offline experiment censors at its time limit); a failed run (no coverage) gets None."""
+    series = run.get("series") or []
+    start = run.get("team_mapping_from_s") if align == "mapping" else 0.0
+    if run.get("coverage") is None or not len(series) or not _finite(start):
+        return None, False
+    s = np.asarray(series, np.float64).reshape(-1, 2)
+    s = s[np.argsort(s[:, 0], kind="stable")]
+    hit = np.flatnonzero(s[:, 1] >= goal)
+    if hit.size:
+        return max(0.0, float(s[hit[0], 0]) - start), True
+    end = run.get("read_at_s")
+    return max(0.0, (float(end) if _finite(end) else float(s[-1, 0])) - start), False
+
+
+def time_summary(rows: list[dict], align: str = "mapping", goal: float = COVERAGE_GOAL) -> dict:
+    """Paired time to the coverage goal (with - without; < 0: the prediction got there sooner)."""
+    pairs = [(time_to_coverage(r[WITH], goal, align), time_to_coverage(r[WITHOUT], goal, align)) for r in rows]
+    diffs = [a[0] - b[0] for a, b in pairs if a[0] is not None and b[0] is not None]
+    med, lo, hi, n = median_ci(diffs)
+    return {"goal": goal, "n_paired": n, "median_difference_s": _json(med), "ci95_s": [_json(lo), _json(hi)],
+            "wilcoxon_p": _json(wilcoxon_p(diffs)) if diffs else None,
+            "sooner_with": sum(1 for d in diffs if d < 0.0),
+            "reached_with": sum(1 for a, _ in pairs if a[1]), "reached_without": sum(1 for _, b in pairs if b[1])}
+
+
+def _time_text(run: dict, goal: float, align: str) -> str:
+    t, reached = time_to_coverage(run, goal, align)
+    return "-" if t is None else (f"{t:.0f}" if reached else f">{t:.0f}")
 
 
 def _json(x: float) -> float | None:
@@ -143,8 +182,8 @@ def markdown(result: dict) -> str:
                 "Read at the same sim time in both runs, start-up included (`--align clock`)."), "",
              "| seed | coverage with [%] | without [%] | difference [points] | RTF with / without | "
              "all robots mapping from [sim s] with / without | read at [sim s] with / without | "
-             "wall with / without [s] | note |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             f"wall with / without [s] | time to {100 * COVERAGE_GOAL:.0f}% with / without [s] | note |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
         a, b = r[WITH], r[WITHOUT]
         note = "; ".join(f"{k}: {_run_note(x)}" for k, x in (("with", a), ("without", b)) if _run_note(x))
@@ -152,7 +191,8 @@ def markdown(result: dict) -> str:
                      f"{_pct(r['difference'], signed=True)} | {_num(a.get('rtf'), '.2f')} / {_num(b.get('rtf'), '.2f')} | "
                      f"{_num(a.get('team_mapping_from_s'), '.1f')} / {_num(b.get('team_mapping_from_s'), '.1f')} | "
                      f"{_num(a.get('read_at_s'), '.1f')} / {_num(b.get('read_at_s'), '.1f')} | "
-                     f"{_num(a.get('wall_s'), '.0f')} / {_num(b.get('wall_s'), '.0f')} | {note} |")
+                     f"{_num(a.get('wall_s'), '.0f')} / {_num(b.get('wall_s'), '.0f')} | "
+                     f"{_time_text(a, COVERAGE_GOAL, align)} / {_time_text(b, COVERAGE_GOAL, align)} | {note} |")
     lo, hi = s["ci95"]
     ci = f" [95% CI {_pct(lo, True)}, {_pct(hi, True)}]" if lo is not None else ""
     p = s["wilcoxon_p"]
@@ -172,5 +212,16 @@ def markdown(result: dict) -> str:
     elif lag is not None and lag >= 1.0:
         lines += [f"With the prediction the robots' first maps came a median {lag:.1f} s of sim time later; the "
                   "coverage is read from each run's own start of mapping, so that does not count against it.", ""]
+    ts = time_summary(result["rows"], align)
+    if ts["n_paired"]:
+        lo, hi = ts["ci95_s"]
+        p = ts["wilcoxon_p"]
+        lines += [f"Time to {100 * ts['goal']:.0f}% team coverage (the offline exploration experiment's measure, from "
+                  "the same runs; a run that did not get there counts with its whole driving time, '>' in the "
+                  f"table): sooner with the prediction on {ts['sooner_with']} of {ts['n_paired']} seeds; median "
+                  f"paired difference {ts['median_difference_s']:+.1f} s"
+                  + (f" [95% CI {lo:+.1f}, {hi:+.1f}]" if lo is not None else "")
+                  + f"; Wilcoxon p {'-' if p is None else f'{p:.2g}'}; reached by {ts['reached_with']} with, "
+                  f"{ts['reached_without']} without. The verdict reads the coverage at the time --at-s fixes.", ""]
     lines += [verdict_line(s, at_s, align), ""]
     return "\n".join(lines)

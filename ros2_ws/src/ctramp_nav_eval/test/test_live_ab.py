@@ -1,5 +1,5 @@
 """The live A/B check's analysis on synthetic runs: coverage at a sim time from a series, the paired
-summary, the sign count and the verdict (ctramp_nav_eval.live_ab)."""
+summary, the sign count and the verdict, and the time to 80 % coverage (ctramp_nav_eval.live_ab)."""
 from __future__ import annotations
 
 import math
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ctramp_nav_eval.live_ab import (WITH, WITHOUT, coverage_at, mapping_lag_s, markdown, needed_matches,
-                                     read_time, seed_row, sign_matches, summarize)
+                                     read_time, seed_row, sign_matches, summarize, time_summary, time_to_coverage)
 from ctramp_nav_eval.paired_stats import wilcoxon_p
 from ctramp_nav_eval.report import median_ci
 
@@ -141,3 +141,31 @@ def test_markdown_of_a_result_without_align_reads_by_the_clock():
     assert text.startswith("# Live A/B: team coverage at 150 s of sim time,") and "(`--align clock`)" in text
     assert "That head start of the runs without it is part of the difference" in text
     assert "| 1000000 | 65.0 | 60.0 | +5.0 | 1.00 / 1.00 | 8.0 / 2.0 | - / - |" in text
+
+
+def _series_run(reach_s: float | None, mapped: float = 2.0) -> dict:
+    """A run whose coverage climbs linearly, reaching 0.8 at mapped + reach_s (never, with None)."""
+    rate = 0.8 / reach_s if reach_s else 0.7 / 150.0
+    series = [(mapped + t, min(0.95, rate * t)) for t in np.arange(0.0, 151.0, 0.5)]
+    return {**_run(series[-1][1], mapped=mapped), "series": series, "read_at_s": mapped + 150.0}
+
+
+def test_time_to_coverage_counts_from_the_alignment_and_censors_a_run_that_never_gets_there():
+    assert time_to_coverage(_series_run(60.0, mapped=5.0)) == (pytest.approx(60.0), True)
+    assert time_to_coverage(_series_run(60.0, mapped=5.0), align="clock") == (pytest.approx(65.0), True)
+    assert time_to_coverage(_series_run(None)) == (pytest.approx(150.0), False)    # its whole driving time
+    assert time_to_coverage(_run(None, error="stalled")) == (None, False)
+
+
+def test_time_summary_pairs_by_seed_and_the_markdown_reports_it_before_the_verdict():
+    rows = [seed_row(1_000_000 + k, _series_run(with_s), _series_run(without_s))
+            for k, (with_s, without_s) in enumerate([(50, 80), (60, 70), (90, 85), (40, None)])]
+    ts = time_summary(rows)
+    assert ts["n_paired"] == 4 and ts["sooner_with"] == 3 and (ts["reached_with"], ts["reached_without"]) == (4, 3)
+    assert ts["median_difference_s"] == pytest.approx(np.median([-30.0, -10.0, 5.0, -110.0]))
+    text = markdown({"at_s": 150.0, "command": "benchmarks/live_ab.py", "robots": 2, "align": "mapping",
+                     "seeds": [r["seed"] for r in rows], "commit": "abc1234", "cpu": "Test CPU", "cores": 2,
+                     "load_start": 1.0, "rows": rows, "summary": summarize(rows)})
+    assert "| 40 / >150 |" in text
+    assert "sooner with the prediction on 3 of 4 seeds; median paired difference -20.0 s" in text
+    assert text.strip().splitlines()[-1].startswith("Verdict:")
