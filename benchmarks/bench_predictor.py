@@ -4,10 +4,12 @@
     .venv/bin/python benchmarks/bench_predictor.py                 # 256 x 256 map, 1 torch thread
     .venv/bin/python benchmarks/bench_predictor.py --batches 1 2 5 --layers
 
-Times, as medians of --runs (process CPU time, one torch thread as the node runs by default):
+Times, as medians of --runs (process CPU time, one torch thread as the node runs by default; the
+compared configurations timed round-robin, since this machine's speed drifts from minute to minute):
 - ``predict_windowed`` on a 256 x 256 map with the left half observed and a 150-point peer path
-  (what the node runs per peer), the network's forward pass alone, and the rest (resampling,
-  the pre-fill channels, the fill rule, pasting the window);
+  (what the node runs per peer, with its predictor options, LIVE_OPTIONS), the network's forward
+  pass alone (and as the offline evaluations run it), and the rest (resampling, the pre-fill
+  channels, the fill rule, pasting the window);
 - the forward pass per map at batch sizes --batches: whether predicting several peers in one
   pass would be cheaper per peer;
 - with --layers, every convolution of the network alone, on NCHW and NHWC tensors.
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import functools
 import time
 from pathlib import Path
 
@@ -25,15 +28,19 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def median_cpu_ms(fn, runs: int, warmup: int = 3) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
+def interleaved_ms(fns: dict, runs: int, warmup: int = 3) -> dict:
+    """Median CPU ms of each callable, timed round-robin (one call of each per round) so that a
+    machine whose speed drifts during the benchmark drifts alike for all of them."""
+    for fn in fns.values():
+        for _ in range(warmup):
+            fn()
+    times: dict = {k: [] for k in fns}
     for _ in range(runs):
-        t0 = time.process_time()
-        fn()
-        times.append(time.process_time() - t0)
-    return 1e3 * float(np.median(times))
+        for k, fn in fns.items():
+            t0 = time.process_time()
+            fn()
+            times[k].append(time.process_time() - t0)
+    return {k: 1e3 * float(np.median(v)) for k, v in times.items()}
 
 
 def layer_table(model, run, runs: int) -> list[tuple[str, str, tuple, float, float]]:
@@ -53,12 +60,13 @@ def layer_table(model, run, runs: int) -> list[tuple[str, str, tuple, float, flo
     rows = []
     with torch.no_grad():
         for name, inp in inputs.items():
-            ms = []
+            fns = {}
             for fmt in (torch.contiguous_format, torch.channels_last):
                 layer = copy.deepcopy(modules[name]).to(memory_format=fmt)
-                xi = inp.contiguous(memory_format=fmt)
-                ms.append(median_cpu_ms(lambda: layer(xi), runs))
-            rows.append((name, type(modules[name]).__name__, tuple(inp.shape), ms[0], ms[1]))
+                fns[fmt] = functools.partial(layer, inp.contiguous(memory_format=fmt))
+            ms = interleaved_ms(fns, runs)
+            rows.append((name, type(modules[name]).__name__, tuple(inp.shape),
+                         ms[torch.contiguous_format], ms[torch.channels_last]))
     return rows
 
 
@@ -78,11 +86,12 @@ def main() -> int:
 
     from ctramp_common.sysinfo import cpu_model
     from ctramp_inference.models.inputs import resample_height
-    from ctramp_inference.predictor import MapPredictor
+    from ctramp_inference.predictor import LIVE_OPTIONS, MapPredictor
     from ctramp_inference.windowing import GridGeometry, predict_windowed
 
     torch.set_num_threads(1)
-    predictor = MapPredictor.load(args.model_dir, method=args.method, channels_last=True)
+    predictor = MapPredictor.load(args.model_dir, method=args.method, **LIVE_OPTIONS)
+    offline = MapPredictor.load(args.model_dir, method=args.method)   # NCHW, BatchNorm kept: the evaluations'
     cfg = predictor.cfg
     rng = np.random.default_rng(0)
     height = rng.uniform(0.0, 0.3, (args.cells, args.cells)).astype(np.float32)
@@ -91,19 +100,20 @@ def main() -> int:
     geom = GridGeometry((0.0, 0.0), cfg.size_m / args.cells, args.cells, args.cells)
     x, extra = predictor._inputs(resample_height(height, cfg.map_cells), path)   # what fields() feeds the model
 
-    def forward(b: int):
-        xb = x.repeat(b, 1, 1, 1).contiguous(memory_format=torch.channels_last)
+    def forward(b: int, p: MapPredictor = predictor):
+        xb = x.repeat(b, 1, 1, 1).contiguous(memory_format=p.memory_format)
         kw = {k: v.repeat(b, *([1] * (v.dim() - 1))) for k, v in extra.items()}
-        return lambda: predictor.model(xb, **kw)
+        return lambda: p.model(xb, **kw)
 
     print(f"CPU: {cpu_model()}; method {cfg.method}; map {args.cells} x {args.cells}; network input "
           f"{tuple(x.shape[1:])}; torch {torch.__version__}, 1 thread; medians of {args.runs}")
     with torch.no_grad():
-        whole = median_cpu_ms(lambda: predict_windowed(predictor, height, geom, path), args.runs)
-        net_ms = median_cpu_ms(forward(1), args.runs)
-        print(f"predict_windowed: {whole:.2f} ms; forward pass {net_ms:.2f} ms; the rest {whole - net_ms:.2f} ms")
-        per_item = {b: median_cpu_ms(forward(b), args.runs) / b for b in args.batches}
-        print("forward pass per map: " + ", ".join(f"batch {b}: {ms:.2f} ms" for b, ms in per_item.items()))
+        ms = interleaved_ms({"whole": lambda: predict_windowed(predictor, height, geom, path),
+                             "offline": forward(1, offline), **{b: forward(b) for b in args.batches}}, args.runs)
+        net_ms = ms[1] if 1 in ms else interleaved_ms({1: forward(1)}, args.runs)[1]
+        print(f"predict_windowed: {ms['whole']:.2f} ms; forward pass {net_ms:.2f} ms (the evaluations' NCHW "
+              f"with BatchNorm: {ms['offline']:.2f} ms); the rest {ms['whole'] - net_ms:.2f} ms")
+        print("forward pass per map: " + ", ".join(f"batch {b}: {ms[b] / b:.2f} ms" for b in args.batches))
     if args.layers:
         print(f"{'layer':22s} {'type':16s} {'input':20s} {'NCHW ms':>8s} {'NHWC ms':>8s}")
         for name, kind, shape, a, b in layer_table(predictor.model, forward(1), args.runs):

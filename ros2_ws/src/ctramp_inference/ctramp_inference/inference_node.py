@@ -51,7 +51,7 @@ class InferenceNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("inference", **kwargs)
         import torch   # seconds: not at module import
-        from ctramp_inference.predictor import MapPredictor, ModelLoadError
+        from ctramp_inference.predictor import LIVE_OPTIONS, MapPredictor, ModelLoadError
         self.params = declare_parameters(self, specs_from_table(PARAMETERS, RULES), apply=self._apply_parameters,
                                          errors=(ValueError, ModelLoadError))
         p = self.params.values
@@ -59,7 +59,7 @@ class InferenceNode(Node):
         self.cache = PeerPredictionCache(p["peer_refresh_period_s"])
         self._take_settings(p)
         torch.set_num_threads(max(1, p["num_threads"]))
-        self.predictor = MapPredictor.load(p["model_dir"], method=p["method"], channels_last=True)
+        self.predictor = MapPredictor.load(p["model_dir"], method=p["method"], **LIVE_OPTIONS)
 
         self.receiver = PeerTrajectoryReceiver(self_id=self.robot_id)
         self.map = None               # HeightMapArrays of the latest elevation_map
@@ -103,9 +103,9 @@ class InferenceNode(Node):
         """A live change (ros2 param set) takes effect at once; a new method's weights load first
         (ModelLoadError: refused, the old predictor stays)."""
         import torch
-        from ctramp_inference.predictor import MapPredictor
+        from ctramp_inference.predictor import LIVE_OPTIONS, MapPredictor
         if "method" in changed:
-            self.predictor = MapPredictor.load(p["model_dir"], method=p["method"], channels_last=True)
+            self.predictor = MapPredictor.load(p["model_dir"], method=p["method"], **LIVE_OPTIONS)
         if "num_threads" in changed:
             torch.set_num_threads(max(1, p["num_threads"]))
         self.cache.refresh_period_s = p["peer_refresh_period_s"]

@@ -27,7 +27,7 @@ from ctramp_inference.models.prefill import prefill_channels
 from ctramp_inference.models.serialization import ModelLoadError
 from ctramp_inference.tokenizer import tokenize
 
-__all__ = ["MapPredictor", "Prediction", "PredictedFields", "ModelLoadError", "required_model_files"]
+__all__ = ["LIVE_OPTIONS", "MapPredictor", "Prediction", "PredictedFields", "ModelLoadError", "required_model_files"]
 
 
 def required_model_files(method: str = DEFAULT_METHOD) -> list[str]:
@@ -52,25 +52,31 @@ class PredictedFields:
     obstacle_top_m: np.ndarray | None  # (C, C) float32 [m] where the model learns it
 
 
+# What the live inference node loads with: faster, equal to the default up to float rounding
+LIVE_OPTIONS = {"channels_last": True, "fold_batchnorm": True}
+
+
 class MapPredictor:
-    """``channels_last``: run the convolutions on NHWC tensors. On the 2-core CPUs measured (one torch
-    thread) a forward pass takes 15-25 % less CPU; outputs differ from NCHW by float rounding (~1e-5
-    in the logits), so the live inference node uses it and the offline evaluations, whose committed
-    figures are reproduced bit for bit, do not."""
+    """``channels_last``: run the convolutions on NHWC tensors; ``fold_batchnorm``: fold each
+    BatchNorm into the convolution before it (models/vae.fold_batchnorm). On the 2-core CPUs
+    measured (one torch thread) each takes 10-25 % off a forward pass; outputs differ by float
+    rounding (~1e-5 in the logits), so the live inference node uses both and the offline
+    evaluations, whose committed figures are reproduced bit for bit, neither."""
 
     def __init__(self, model: MapCompletionEnsemble, device: str | torch.device = "cpu",
-                 channels_last: bool = False) -> None:
+                 channels_last: bool = False, fold_batchnorm: bool = False) -> None:
         self.device = torch.device(device)
         self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
+        model = model.eval().fold_batchnorm() if fold_batchnorm else model
         self.model = model.to(self.device).eval().to(memory_format=self.memory_format)
         self.cfg = model.cfg
         self.region_threshold = self.cfg.region_threshold
 
     @classmethod
     def load(cls, model_dir: str | Path, method: str = DEFAULT_METHOD, device: str | torch.device = "cpu",
-             channels_last: bool = False) -> "MapPredictor":
+             channels_last: bool = False, fold_batchnorm: bool = False) -> "MapPredictor":
         """Rebuild the ensemble from <model_dir>/<method>/ (raises ModelLoadError naming the file)."""
-        return cls(load_ensemble(model_dir, method), device, channels_last)
+        return cls(load_ensemble(model_dir, method), device, channels_last, fold_batchnorm)
 
     @property
     def method(self) -> str:

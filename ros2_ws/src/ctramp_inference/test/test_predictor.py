@@ -7,7 +7,7 @@ import yaml
 
 from ctramp_inference.models.serialization import ModelLoadError
 from ctramp_inference.predict_cli import main as predict_main
-from ctramp_inference.predictor import MapPredictor, Prediction
+from ctramp_inference.predictor import LIVE_OPTIONS, MapPredictor, Prediction
 from ctramp_inference.training.configs import tiny_preset
 from ctramp_inference.training.datasets import write_synthetic_dataset
 from ctramp_inference.training.train import main as train_main
@@ -42,6 +42,20 @@ def test_predict_one_sample(trained, method):
     assert np.isfinite(pred.height[pred.predicted_mask]).all()
     assert ((pred.confidence >= 0) & (pred.confidence <= 1)).all()
     assert pred.height.dtype == np.float32 and pred.predicted_mask.dtype == bool
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_live_options_predict_what_the_default_predicts(trained, method):
+    """NHWC tensors and BatchNorm folded into the convolutions (the inference node's options) change
+    only float rounding: the network's fields agree to 1e-4, and no BatchNorm is left to run."""
+    model_dir, (height, traj) = trained
+    exact, live = MapPredictor.load(model_dir, method), MapPredictor.load(model_dir, method, **LIVE_OPTIONS)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for net in live.model.networks().values() for m in net.modules())
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in exact.model.modules())
+    a, b = exact.fields(height, traj), live.fields(height, traj)
+    for name in ("obstacle_prob", "region_prob", "terrain_m"):
+        np.testing.assert_allclose(getattr(b, name), getattr(a, name), atol=1e-4, err_msg=name)
+    assert np.mean(exact.predict(height, traj).predicted_mask == live.predict(height, traj).predicted_mask) > 0.999
 
 
 def test_any_input_size_and_no_nan_reaches_network(trained):

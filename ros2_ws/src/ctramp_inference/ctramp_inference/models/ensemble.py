@@ -45,7 +45,7 @@ from ctramp_common.constants import DEFAULT_PREDICTION_METHOD
 from ctramp_inference.models.inputs import HEIGHT_SCALE_M
 from ctramp_inference.models.prefill import FILL_RESIDUAL_CHANNELS, GROUND_FILL_CHANNEL
 from ctramp_inference.models.trajectory_encoder import TrajectoryEncoder, TrajectoryEncoderConfig
-from ctramp_inference.models.vae import SkipVAE, VAEConfig, kl_divergence
+from ctramp_inference.models.vae import SkipVAE, VAEConfig, fold_batchnorm, kl_divergence
 
 METHODS = ("vae", "vae_cl", "vae_traj_raster", "fill_residual")
 DEFAULT_METHOD = DEFAULT_PREDICTION_METHOD   # what the inference node, run_stack and the evaluations load
@@ -158,6 +158,15 @@ class MapCompletionEnsemble(nn.Module):
         if self.cfg.joint:
             return {"network": self.network}
         return {"obstacle": self.obstacle_vae, "terrain": self.terrain_vae}
+
+    def fold_batchnorm(self) -> "MapCompletionEnsemble":
+        """This ensemble with its map networks' BatchNorms folded into their convolutions
+        (models/vae.fold_batchnorm): for inference only, outputs equal up to float rounding."""
+        if self.cfg.joint:
+            self.network = fold_batchnorm(self.network)
+        else:
+            self.obstacle_vae, self.terrain_vae = fold_batchnorm(self.obstacle_vae), fold_batchnorm(self.terrain_vae)
+        return self
 
     def trajectory_embedding(self, tokens: torch.Tensor, attention_mask: torch.Tensor) -> torch.Tensor:
         with torch.set_grad_enabled(self.cfg.finetune_trajectory and torch.is_grad_enabled()):

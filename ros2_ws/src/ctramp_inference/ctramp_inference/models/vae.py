@@ -15,10 +15,12 @@ Input channels (see models/inputs.py): [height / 1.0 m with unknown = 0, known m
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import asdict, dataclass, field
 
 import torch
 from torch import nn
+from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 
 @dataclass
@@ -101,6 +103,19 @@ class SkipVAE(nn.Module):
             h = torch.cat([layer(h), skips[len(self.down) - i]], dim=1)
         h = torch.cat([self.final_up(h), skips[0]], dim=1)
         return self.out(h), mu, logvar
+
+
+def fold_batchnorm(vae: SkipVAE) -> SkipVAE:
+    """An inference copy whose convolutions absorb the BatchNorm after them (its running statistics),
+    each BatchNorm replaced by an identity: the same function in eval mode up to float rounding
+    (~1e-5 in the logits), about 12 % less CPU per forward pass on the 2-core CPUs measured
+    (benchmarks/bench_predictor.py). For inference only: the copy has no BatchNorm left to train."""
+    folded = copy.deepcopy(vae).eval()
+    for block in (*folded.down, *folded.up, folded.final_up):
+        conv, bn = block[0], block[1]
+        block[0] = fuse_conv_bn_eval(conv, bn, transpose=isinstance(conv, nn.ConvTranspose2d))
+        block[1] = nn.Identity()
+    return folded
 
 
 def kl_divergence(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
