@@ -67,7 +67,7 @@ class MapPredictor:
                  channels_last: bool = False, fold_batchnorm: bool = False) -> None:
         self.device = torch.device(device)
         self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
-        model = model.eval().fold_batchnorm() if fold_batchnorm else model
+        model = model.fold_batchnorm() if fold_batchnorm else model   # folds copies in eval mode
         self.model = model.to(self.device).eval().to(memory_format=self.memory_format)
         self.cfg = model.cfg
         self.region_threshold = self.cfg.region_threshold

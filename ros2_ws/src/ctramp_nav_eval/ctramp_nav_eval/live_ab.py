@@ -46,12 +46,17 @@ def coverage_at(series: Sequence[Sequence[float]], t_s: float) -> float:
     before it (the run was not observed that long)."""
     if not len(series):
         return math.nan
-    s = np.asarray(series, np.float64).reshape(-1, 2)
-    s = s[np.argsort(s[:, 0], kind="stable")]
+    s = _by_time(series)
     if s[-1, 0] < t_s:
         return math.nan
     k = int(np.searchsorted(s[:, 0], t_s, side="right")) - 1
     return float(s[k, 1]) if k >= 0 else math.nan
+
+
+def _by_time(series: Sequence[Sequence[float]]) -> np.ndarray:
+    """(N, 2) (sim time, coverage) samples sorted by time (they arrive in message order)."""
+    s = np.asarray(series, np.float64).reshape(-1, 2)
+    return s[np.argsort(s[:, 0], kind="stable")]
 
 
 def _finite(x) -> bool:
@@ -100,8 +105,7 @@ def time_to_coverage(run: dict, goal: float = COVERAGE_GOAL, align: str = "mappi
     start = run.get("team_mapping_from_s") if align == "mapping" else 0.0
     if run.get("coverage") is None or not len(series) or not _finite(start):
         return None, False
-    s = np.asarray(series, np.float64).reshape(-1, 2)
-    s = s[np.argsort(s[:, 0], kind="stable")]
+    s = _by_time(series)
     hit = np.flatnonzero(s[:, 1] >= goal)
     if hit.size:
         return max(0.0, float(s[hit[0], 0]) - start), True

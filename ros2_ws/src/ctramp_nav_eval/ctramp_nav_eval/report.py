@@ -126,13 +126,14 @@ def goal_section(rows: list[dict], setting: str, timeout_s: float,
         succ = sum(r["success"] for r in rs)
         spl_vals = [spl[v][s] for s in seeds]
         spl_diff = [spl[v][s] - spl["own"][s] for s in seeds]
+        diff_ci = median_ci(diff)   # (median, lo, hi, n): one bootstrap for the summary and the table
         summary[v] = {"n": len(rs), "success": succ, "median_time_s": med, "gain_vs_own": gain,
                       "collisions": sum(r["collisions"] for r in rs),
                       "bytes_median": float(np.median([r["bytes"] for r in rs])) if rs else math.nan,
-                      "median_diff_s": median_ci(diff)[0], "median_diff_ci_s": median_ci(diff)[1:3],
+                      "median_diff_s": diff_ci[0], "median_diff_ci_s": diff_ci[1:3],
                       "spl_mean": mean_ci(spl_vals)[0],
                       "spl_diff_mean": mean_ci(spl_diff)[0]}
-        lines.append(f"| {v} | {succ}/{len(rs)} | {_fmt(median_ci(vals))} | {_fmt(median_ci(diff))} | "
+        lines.append(f"| {v} | {succ}/{len(rs)} | {_fmt(median_ci(vals))} | {_fmt(diff_ci)} | "
                      f"{_p_text(diff)} | {100 * gain:+.1f}% | {_fmt(median_ci([r['path_m'] for r in rs]))} | "
                      f"{_fmt(median_ci([r['replans'] for r in rs]), 0)} | {_fmt(mean_ci([r['recoveries'] for r in rs]), 2)} (mean) | "
                      f"{summary[v]['collisions']} | {summary[v]['bytes_median']:.0f} | {_fmt(mean_ci(spl_vals), 3)} | "
