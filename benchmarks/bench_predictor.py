@@ -7,8 +7,8 @@
 Times, as medians of --runs (process CPU time, one torch thread as the node runs by default; the
 compared configurations timed round-robin, since this machine's speed drifts from minute to minute):
 - ``predict_windowed`` on a 256 x 256 map with the left half observed and a 150-point peer path
-  (what the node runs per peer, with its predictor options, LIVE_OPTIONS), the network's forward
-  pass alone (and as the offline evaluations run it), and the rest (resampling, the pre-fill
+  (what the node runs per peer, with its predictor options, LIVE_OPTIONS; and without the traced
+  network), the network's eager forward pass alone (and as the offline evaluations run it), and the rest (resampling, the pre-fill
   channels, the fill rule, pasting the window);
 - the forward pass per map at batch sizes --batches: whether predicting several peers in one
   pass would be cheaper per peer;
@@ -91,6 +91,7 @@ def main() -> int:
 
     torch.set_num_threads(1)
     predictor = MapPredictor.load(args.model_dir, method=args.method, **LIVE_OPTIONS)
+    untraced = MapPredictor.load(args.model_dir, method=args.method, **{**LIVE_OPTIONS, "trace": False})
     offline = MapPredictor.load(args.model_dir, method=args.method)   # NCHW, BatchNorm kept: the evaluations'
     cfg = predictor.cfg
     rng = np.random.default_rng(0)
@@ -109,10 +110,12 @@ def main() -> int:
           f"{tuple(x.shape[1:])}; torch {torch.__version__}, 1 thread; medians of {args.runs}")
     with torch.no_grad():
         ms = interleaved_ms({"whole": lambda: predict_windowed(predictor, height, geom, path),
+                             "untraced": lambda: predict_windowed(untraced, height, geom, path),
                              "offline": forward(1, offline), **{b: forward(b) for b in args.batches}}, args.runs)
         net_ms = ms[1] if 1 in ms else interleaved_ms({1: forward(1)}, args.runs)[1]
-        print(f"predict_windowed: {ms['whole']:.2f} ms; forward pass {net_ms:.2f} ms (the evaluations' NCHW "
-              f"with BatchNorm: {ms['offline']:.2f} ms); the rest {ms['whole'] - net_ms:.2f} ms")
+        print(f"predict_windowed: {ms['whole']:.2f} ms (without the traced network: {ms['untraced']:.2f} ms); "
+              f"eager forward pass {net_ms:.2f} ms (the evaluations' NCHW with BatchNorm: {ms['offline']:.2f} ms); "
+              f"the rest {ms['untraced'] - net_ms:.2f} ms")
         print("forward pass per map: " + ", ".join(f"batch {b}: {ms[b] / b:.2f} ms" for b in args.batches))
     if args.layers:
         print(f"{'layer':22s} {'type':16s} {'input':20s} {'NCHW ms':>8s} {'NHWC ms':>8s}")

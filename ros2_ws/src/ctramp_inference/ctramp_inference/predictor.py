@@ -13,6 +13,7 @@ empty trajectory). Model directory layout: see ctramp_inference.models.bundle.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -53,7 +54,22 @@ class PredictedFields:
 
 
 # What the live inference node loads with: faster, equal to the default up to float rounding
-LIVE_OPTIONS = {"channels_last": True, "fold_batchnorm": True}
+LIVE_OPTIONS = {"channels_last": True, "fold_batchnorm": True, "trace": True}
+
+
+class _TensorOutputs(torch.nn.Module):
+    """The ensemble's map networks (``complete``) with their tensor outputs as a tuple in a fixed
+    key order, which is what tracing needs. The latents, tuples of tensors, are left out, since
+    prediction does not use them. The trajectory embedding stays outside: its transformer trims
+    padding to each input's length, which a trace would freeze."""
+
+    def __init__(self, model: MapCompletionEnsemble, keys: tuple[str, ...]) -> None:
+        super().__init__()
+        self.model, self.keys = model, keys
+
+    def forward(self, x: torch.Tensor, *cond: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        out = self.model.complete(x, *cond)
+        return tuple(out[k] for k in self.keys)
 
 
 class MapPredictor:
@@ -61,22 +77,27 @@ class MapPredictor:
     BatchNorm into the convolution before it (models/vae.fold_batchnorm). On the 2-core CPUs
     measured (one torch thread) each takes 10-25 % off a forward pass; outputs differ by float
     rounding (~1e-5 in the logits), so the live inference node uses both and the offline
-    evaluations, whose committed figures are reproduced bit for bit, neither."""
+    evaluations, whose committed figures are reproduced bit for bit, neither. ``trace``: run a
+    frozen TorchScript trace of the network (made once here, on an input of the model's fixed
+    shape), which drops the Python of ~40 module calls per pass; its outputs equal the eager
+    network's bit for bit (docs/performance.md)."""
 
     def __init__(self, model: MapCompletionEnsemble, device: str | torch.device = "cpu",
-                 channels_last: bool = False, fold_batchnorm: bool = False) -> None:
+                 channels_last: bool = False, fold_batchnorm: bool = False, trace: bool = False) -> None:
         self.device = torch.device(device)
         self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
         model = model.fold_batchnorm() if fold_batchnorm else model   # folds copies in eval mode
         self.model = model.to(self.device).eval().to(memory_format=self.memory_format)
         self.cfg = model.cfg
         self.region_threshold = self.cfg.region_threshold
+        self._output_keys: tuple[str, ...] = ()
+        self._traced = self._trace() if trace else None
 
     @classmethod
     def load(cls, model_dir: str | Path, method: str = DEFAULT_METHOD, device: str | torch.device = "cpu",
-             channels_last: bool = False, fold_batchnorm: bool = False) -> "MapPredictor":
+             channels_last: bool = False, fold_batchnorm: bool = False, trace: bool = False) -> "MapPredictor":
         """Rebuild the ensemble from <model_dir>/<method>/ (raises ModelLoadError naming the file)."""
-        return cls(load_ensemble(model_dir, method), device, channels_last, fold_batchnorm)
+        return cls(load_ensemble(model_dir, method), device, channels_last, fold_batchnorm, trace)
 
     @property
     def method(self) -> str:
@@ -98,6 +119,38 @@ class MapPredictor:
                       "attention_mask": torch.from_numpy(mask)[None].to(self.device)}
         return x.to(self.device), kwargs
 
+    def _network_inputs(self, x: torch.Tensor, kwargs: dict) -> tuple[torch.Tensor, ...]:
+        """(x, and the trajectory embedding where the method has one): what the traced part takes."""
+        x = x.contiguous(memory_format=self.memory_format)
+        if self.model.trajectory_encoder is None:
+            return (x,)
+        return x, self.model.trajectory_embedding(kwargs["tokens"], kwargs["attention_mask"])
+
+    def _trace(self) -> torch.jit.ScriptModule:
+        """A frozen trace of the map networks, on inputs of the fixed shape every prediction has."""
+        s = self.cfg.map_cells
+        height = np.full((s, s), np.nan, np.float32)
+        height[:, : s // 2] = 0.1
+        path = np.linspace(0.2, 0.8, 40)[:, None] * np.full((1, 2), self.cfg.size_m)
+        with torch.no_grad():
+            example = self._network_inputs(*self._inputs(height, path))
+            out = self.model.complete(*example)
+            self._output_keys = tuple(k for k, v in out.items() if isinstance(v, torch.Tensor))
+            with warnings.catch_warnings():
+                # The VAE's shape check is constant for the fixed input shape. torch marks torch.jit
+                # deprecated in favour of torch.compile, which here was slower (10.6 against 9.9 ms a
+                # pass), not bit-identical, 26 s to compile and needs a C++ compiler at run time;
+                # requirements.txt pins torch, and tests check the trace against the eager network.
+                warnings.simplefilter("ignore", torch.jit.TracerWarning)
+                warnings.simplefilter("ignore", DeprecationWarning)
+                traced = torch.jit.trace(_TensorOutputs(self.model, self._output_keys), example)
+                return torch.jit.freeze(traced.eval())
+
+    def _forward(self, x: torch.Tensor, kwargs: dict) -> dict:
+        if self._traced is None:
+            return self.model(x.contiguous(memory_format=self.memory_format), **kwargs)
+        return dict(zip(self._output_keys, self._traced(*self._network_inputs(x, kwargs))))
+
     @torch.no_grad()
     def fields(self, height: np.ndarray, peer_traj_xy: np.ndarray | None = None) -> "PredictedFields":
         """The network's per-cell outputs at the input's resolution, before the fill rule."""
@@ -111,7 +164,7 @@ class MapPredictor:
         cells_in = height.shape[0]
         height_s = resample_height(height, self.cfg.map_cells)
         x, kwargs = self._inputs(height_s, traj)
-        out = self.model(x.contiguous(memory_format=self.memory_format), **kwargs)
+        out = self._forward(x, kwargs)
         out = {k: v.contiguous() if isinstance(v, torch.Tensor) else v for k, v in out.items()}
         obstacle_prob = torch.sigmoid(out["obstacle_logit"][0] + self.cfg.obstacle_logit_offset).cpu().numpy()
         region_prob = torch.sigmoid(out["region_logit"][0]).cpu().numpy()

@@ -58,6 +58,26 @@ def test_live_options_predict_what_the_default_predicts(trained, method):
     assert np.mean(exact.predict(height, traj).predicted_mask == live.predict(height, traj).predicted_mask) > 0.999
 
 
+
+@pytest.mark.parametrize("method", METHODS)
+def test_traced_network_equals_the_eager_one_bit_for_bit(trained, method):
+    """The trace is made once on one input; maps of other sizes and trajectories of other lengths
+    (the trajectory encoder trims padding per input, so it is kept out of the trace) give exactly
+    the eager network's fields."""
+    model_dir, (height, traj) = trained
+    options = {**LIVE_OPTIONS, "trace": False}
+    eager, traced = MapPredictor.load(model_dir, method, **options), MapPredictor.load(model_dir, method, **LIVE_OPTIONS)
+    rng = np.random.default_rng(3)
+    big = np.repeat(np.repeat(height, 2, 0), 2, 1)[:100, :100]
+    for h, path in ((height, traj), (height, traj[:3]), (height, None), (big, np.vstack([traj, traj[::-1]]))):
+        h = np.where(rng.random(h.shape) < 0.2, np.nan, h).astype(np.float32)
+        a, b = eager.fields(h, path), traced.fields(h, path)
+        for name in ("obstacle_prob", "region_prob", "terrain_m", "obstacle_top_m"):
+            if getattr(a, name) is None:
+                assert getattr(b, name) is None
+            else:
+                np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+
 def test_any_input_size_and_no_nan_reaches_network(trained):
     model_dir, (height, traj) = trained
     predictor = MapPredictor.load(model_dir, "vae_cl")

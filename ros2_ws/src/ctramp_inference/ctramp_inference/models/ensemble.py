@@ -180,6 +180,10 @@ class MapCompletionEnsemble(nn.Module):
             if tokens is None or attention_mask is None:
                 raise ValueError("method 'vae_cl' needs trajectory tokens and attention mask")
             cond = self.trajectory_embedding(tokens, attention_mask)
+        return self.complete(x, cond)
+
+    def complete(self, x: torch.Tensor, cond: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """The map networks alone: x and the trajectory embedding (B, E) or None -> forward's dict."""
         if self.cfg.joint:
             out, mu, lv = self.network(x, cond)
             terrain = x[:, GROUND_FILL_CHANNEL] + out[:, 2]
