@@ -26,30 +26,56 @@ class FusedPrediction:
     source: np.ndarray          # (C, C) int16: -1 observed/unknown, k = index of the winning peer
 
 
-def fuse_predictions(observed: np.ndarray, predictions: Sequence) -> FusedPrediction:
-    """Fuse per-peer predictions (objects with height/confidence/obstacle_prob/predicted_mask)."""
-    observed = np.asarray(observed, dtype=np.float32)
-    known = ~np.isnan(observed)
-    shape = observed.shape
+@dataclass
+class PeerFusion:
+    """Rule 2 over the peers alone, before the current observations (rule 1) are laid over it.
+
+    The inference node keeps this while its peers' predictions stay the same and lays each new map
+    over it (``apply_observed``), which is a few array operations instead of several per peer. That
+    equals fusing again: a prediction never fills a cell that was observed when it was made, and a
+    cell observed now is overridden either way."""
+    best_conf: np.ndarray   # (C, C) float32: the winning prediction's confidence, 0 where none
+    height: np.ndarray      # (C, C) float32 [m]: the winning prediction's height, NaN where none
+    obstacle: np.ndarray    # (C, C) float32: the winning prediction's obstacle probability
+    source: np.ndarray      # (C, C) int16: index of the winning peer, -1 where none
+
+
+def fuse_peers(predictions: Sequence, shape: tuple[int, int]) -> PeerFusion:
+    """Per cell, the prediction with the highest confidence (ties: the one listed first)."""
     best_conf = np.zeros(shape, np.float32)
     height = np.full(shape, np.nan, np.float32)
     obstacle = np.zeros(shape, np.float32)
     source = np.full(shape, -1, np.int16)
     for k, pred in enumerate(predictions):
-        if pred.height.shape != shape:
-            raise ValueError(f"prediction {k} has shape {pred.height.shape}, map has {shape}")
-        conf = np.where(pred.predicted_mask & ~known, pred.confidence, 0.0).astype(np.float32)
+        if pred.height.shape != tuple(shape):
+            raise ValueError(f"prediction {k} has shape {pred.height.shape}, map has {tuple(shape)}")
+        conf = np.where(pred.predicted_mask, pred.confidence, 0.0).astype(np.float32)
         better = conf > best_conf
         best_conf = np.where(better, conf, best_conf)
         height = np.where(better, pred.height, height)
         obstacle = np.where(better, pred.obstacle_prob, obstacle)
         source = np.where(better, np.int16(k), source)
+    return PeerFusion(best_conf=best_conf, height=height, obstacle=obstacle, source=source)
+
+
+def apply_observed(observed: np.ndarray, peers: PeerFusion) -> FusedPrediction:
+    """Rules 1 and 3: observed cells win over ``peers``; what no prediction fills stays unknown."""
+    observed = np.asarray(observed, dtype=np.float32)
+    if observed.shape != peers.source.shape:
+        raise ValueError(f"map has shape {observed.shape}, the predictions {peers.source.shape}")
+    known = ~np.isnan(observed)
+    source = np.where(known, np.int16(-1), peers.source)
     predicted = source >= 0
-    height = np.where(known, observed, height).astype(np.float32)
-    confidence = np.where(known, 1.0, best_conf).astype(np.float32)
-    return FusedPrediction(height=height, confidence=confidence,
-                           obstacle_prob=np.where(predicted, obstacle, 0.0).astype(np.float32),
+    return FusedPrediction(height=np.where(known, observed, peers.height).astype(np.float32),
+                           confidence=np.where(known, 1.0, peers.best_conf).astype(np.float32),
+                           obstacle_prob=np.where(predicted, peers.obstacle, 0.0).astype(np.float32),
                            predicted_mask=predicted, source=source)
+
+
+def fuse_predictions(observed: np.ndarray, predictions: Sequence) -> FusedPrediction:
+    """Fuse per-peer predictions (objects with height/confidence/obstacle_prob/predicted_mask)."""
+    observed = np.asarray(observed, dtype=np.float32)
+    return apply_observed(observed, fuse_peers(predictions, observed.shape))
 
 
 def working_obstacles(observed_obstacles: np.ndarray, fused: FusedPrediction,

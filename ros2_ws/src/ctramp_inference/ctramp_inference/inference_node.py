@@ -27,7 +27,7 @@ import time
 
 from rclpy.node import Node
 
-from ctramp_inference.fusion import fuse_predictions, working_obstacles
+from ctramp_inference.fusion import PeerFusion, apply_observed, fuse_peers, working_obstacles
 from ctramp_inference.prediction_cache import PeerPredictionCache
 from ctramp_inference.windowing import GridGeometry, grid_problem, predict_windowed
 from ctramp_relay.trajectory_receiver import PeerTrajectoryReceiver
@@ -70,6 +70,8 @@ class InferenceNode(Node):
         self.published_from: tuple | None = None
         self.peer_serial: dict[str, int] = {}
         self.serial = 0
+        # the peers' predictions fused, and what from: each new map is laid over it (fusion.PeerFusion)
+        self.peer_fusion: tuple[tuple, PeerFusion] | None = None
         self.pending_since: float | None = None
         self.last_run = -1e9
         self.refresh_due_s: float | None = None   # a held-back peer's prediction is due then
@@ -223,7 +225,10 @@ class InferenceNode(Node):
         published_from = (self.map_version, tuple(sources))
         if published_from == self.published_from:
             return   # the same map and the same predictions as the maps already published (latched)
-        self.publish(fuse_predictions(observed, preds))
+        fused_from = (observed.shape, tuple(sources))
+        if self.peer_fusion is None or self.peer_fusion[0] != fused_from:
+            self.peer_fusion = (fused_from, fuse_peers(preds, observed.shape))
+        self.publish(apply_observed(observed, self.peer_fusion[1]))
         self.published_from = published_from
         self.predictions_made += 1
         done = time.monotonic()

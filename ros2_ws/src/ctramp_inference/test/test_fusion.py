@@ -5,7 +5,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from ctramp_inference.fusion import fuse_predictions, working_obstacles
+from ctramp_inference.fusion import apply_observed, fuse_peers, fuse_predictions, working_obstacles
 
 
 def _pred(height: float, conf: np.ndarray, obstacle: float) -> SimpleNamespace:
@@ -58,3 +58,32 @@ def test_a_peer_prediction_of_another_shape_is_an_error():
     with pytest.raises(ValueError, match="prediction 1"):
         fuse_predictions(np.zeros((2, 2), np.float32),
                          [_pred(0.1, np.ones((2, 2)), 0.0), _pred(0.1, np.ones((3, 3)), 0.0)])
+
+
+def test_fusing_once_and_laying_newer_maps_over_it_is_the_per_cell_rule():
+    """What the inference node does (fuse the peers once, lay each new map over the result) gives,
+    cell by cell, the fusion rule, also where a cell was predicted and has been observed since."""
+    rng = np.random.default_rng(7)
+    shape = (12, 12)
+    preds = []
+    for k in range(4):
+        conf = np.where(rng.random(shape) < 0.6, rng.choice([0.3, 0.5, 0.7], shape), 0.0)   # ties too
+        preds.append(_pred(0.1 * (k + 1), conf, 0.2 * k))
+    peers = fuse_peers(preds, shape)
+    for _ in range(3):
+        observed = np.where(rng.random(shape) < 0.4, rng.uniform(0, 0.3, shape), np.nan).astype(np.float32)
+        fused = apply_observed(observed, peers)
+        for j, i in np.ndindex(shape):
+            if np.isfinite(observed[j, i]):
+                want = (observed[j, i], 1.0, 0.0, -1)
+            else:
+                confs = [float(q.confidence[j, i]) if q.predicted_mask[j, i] else 0.0 for q in preds]
+                k = int(np.argmax(confs))   # the first of equal maxima
+                want = (preds[k].height[j, i], confs[k], preds[k].obstacle_prob[j, i], k) if confs[k] > 0 \
+                    else (np.nan, 0.0, 0.0, -1)
+            got = (fused.height[j, i], fused.confidence[j, i], fused.obstacle_prob[j, i], fused.source[j, i])
+            np.testing.assert_array_equal(np.array(got, np.float64), np.array(want, np.float64))
+            assert fused.predicted_mask[j, i] == (want[3] >= 0)
+        same = fuse_predictions(observed, preds)
+        for name in ("height", "confidence", "obstacle_prob", "predicted_mask", "source"):
+            np.testing.assert_array_equal(getattr(same, name), getattr(fused, name))
