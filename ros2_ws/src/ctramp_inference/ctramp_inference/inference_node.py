@@ -72,6 +72,7 @@ class InferenceNode(Node):
         self.serial = 0
         # the peers' predictions fused, and what from: each new map is laid over it (fusion.PeerFusion)
         self.peer_fusion: tuple[tuple, PeerFusion] | None = None
+        self.observed_obstacles: tuple[tuple, object] | None = None   # ((map_version, cfg), grid)
         self.pending_since: float | None = None
         self.last_run = -1e9
         self.refresh_due_s: float | None = None   # a held-back peer's prediction is due then
@@ -248,7 +249,10 @@ class InferenceNode(Node):
                                                  confidence=fused.confidence, origin_xy_m=m.origin_xy_m))
         self.pub_map.publish(occupancy_grid_msg(height_occupancy(fused.height), m.resolution_m, stamp,
                                                 frame_id=m.frame_id, origin_xy_m=m.origin_xy_m))
-        observed_obs = obstacle_grid(m.elevation, m.resolution_m, self.obstacle_cfg)
+        made_from = (self.map_version, self.obstacle_cfg)
+        if self.observed_obstacles is None or self.observed_obstacles[0] != made_from:   # once per map
+            self.observed_obstacles = (made_from, obstacle_grid(m.elevation, m.resolution_m, self.obstacle_cfg))
+        observed_obs = self.observed_obstacles[1]
         self.pub_working.publish(occupancy_grid_msg(
             working_obstacles(observed_obs, fused, self.working_min_conf), m.resolution_m, stamp,
             frame_id=m.frame_id, origin_xy_m=m.origin_xy_m))
