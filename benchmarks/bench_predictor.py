@@ -12,6 +12,8 @@ compared configurations timed round-robin, since this machine's speed drifts fro
   channels, the fill rule, pasting the window);
 - the forward pass per map at batch sizes --batches: whether predicting several peers in one
   pass would be cheaper per peer;
+- a new map over --peers peers' predictions: fusing them again against laying the map over the
+  fusion the node keeps (ctramp_inference.fusion.apply_observed);
 - with --layers, every convolution of the network alone, on NCHW and NHWC tensors.
 Prints the CPU model; compare figures only from one run on one machine.
 """
@@ -77,16 +79,18 @@ def main() -> int:
     ap.add_argument("--cells", type=int, default=256, help="map edge [cells] (30 m)")
     ap.add_argument("--runs", type=int, default=30)
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 2, 5])
+    ap.add_argument("--peers", type=int, default=5, help="peers whose predictions are fused")
     ap.add_argument("--layers", action="store_true", help="also time every convolution alone")
     args = ap.parse_args()
-    if args.cells < 16 or args.runs < 1 or min(args.batches) < 1:
-        ap.error("--cells must be >= 16, --runs and every --batches value >= 1")
+    if args.cells < 16 or args.runs < 1 or args.peers < 1 or min(args.batches) < 1:
+        ap.error("--cells must be >= 16, --runs, --peers and every --batches value >= 1")
 
     import torch
 
     from ctramp_common.sysinfo import cpu_model
     from ctramp_inference.models.inputs import resample_height
     from ctramp_inference.predictor import LIVE_OPTIONS, MapPredictor
+    from ctramp_inference.fusion import apply_observed, fuse_peers, fuse_predictions
     from ctramp_inference.windowing import GridGeometry, predict_windowed
 
     torch.set_num_threads(1)
@@ -117,6 +121,12 @@ def main() -> int:
               f"eager forward pass {net_ms:.2f} ms (the evaluations' NCHW with BatchNorm: {ms['offline']:.2f} ms); "
               f"the rest {ms['untraced'] - net_ms:.2f} ms")
         print("forward pass per map: " + ", ".join(f"batch {b}: {ms[b] / b:.2f} ms" for b in args.batches))
+        preds = [predict_windowed(predictor, height, geom, path[::-1] if k % 2 else path) for k in range(args.peers)]
+        peers = fuse_peers(preds, height.shape)
+        fuse = interleaved_ms({"again": lambda: fuse_predictions(height, preds),
+                               "kept": lambda: apply_observed(height, peers)}, args.runs)
+        print(f"a new map with {args.peers} peers' predictions: fused again {fuse['again']:.2f} ms, laid over "
+              f"the kept fusion {fuse['kept']:.2f} ms")
     if args.layers:
         print(f"{'layer':22s} {'type':16s} {'input':20s} {'NCHW ms':>8s} {'NHWC ms':>8s}")
         for name, kind, shape, a, b in layer_table(predictor.model, forward(1), args.runs):
