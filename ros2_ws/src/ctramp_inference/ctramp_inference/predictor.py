@@ -143,7 +143,7 @@ class MapPredictor:
                 # requirements.txt pins torch, and tests check the trace against the eager network.
                 warnings.simplefilter("ignore", torch.jit.TracerWarning)
                 warnings.simplefilter("ignore", DeprecationWarning)
-                traced = torch.jit.trace(_TensorOutputs(self.model, self._output_keys), example)
+                traced = torch.jit.trace(_TensorOutputs(self.model, self._output_keys), example, check_trace=False)
                 return torch.jit.freeze(traced.eval())
 
     def _forward(self, x: torch.Tensor, kwargs: dict) -> dict:
