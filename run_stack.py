@@ -133,4 +133,7 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     _reexec_in_venv()
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:   # Ctrl-C while still importing, before the supervisor's handler: nothing runs yet
+        sys.exit(0)

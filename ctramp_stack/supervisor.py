@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Optional
 
+from ctramp_common.child_entry import guarded
 from ctramp_stack.compose import DEFAULT_COMPOSE, DEFAULT_NICE, DEFAULT_SCHED, compose
 from ctramp_stack.runs import checkpoint_dir, prepare_run_dir
 
@@ -173,7 +174,7 @@ class Supervisor:
             self.log_dir.mkdir(parents=True, exist_ok=True)
             child.log_file = open(self.log_dir / f"{child.spec.name}.log", "a", encoding="utf-8")
         child.proc = subprocess.Popen(
-            with_niceness(child.spec.argv, child.spec.nice, child.spec.batch), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            with_niceness(guarded(child.spec.argv), child.spec.nice, child.spec.batch), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True, text=True, errors="replace", bufsize=1, env=os.environ.copy())
         child.started_at = time.monotonic()

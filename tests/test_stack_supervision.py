@@ -1,5 +1,6 @@
 """run_stack's supervisor with fake children (no ROS): restart policy, configuration errors,
-stop order and escalation; --odom-noise, --no-sim --navigate and per-method model files."""
+stop order and escalation, a stop during a child's imports; --odom-noise, --no-sim --navigate
+and per-method model files."""
 import os
 import signal
 import sys
@@ -224,3 +225,18 @@ def test_executor_choice_reaches_every_child(monkeypatch):
     run_stack.main(["--executor", "single"])
     assert seen["env"] == "single"          # the supervisor hands os.environ to every child
     assert run_stack.parse_args([]).executor == "events"
+
+
+def test_a_child_stopped_while_it_imports_stops_quietly(tmp_path, monkeypatch):
+    """run_stack stopped (Ctrl-C) a moment after its start: a child still importing exits 0 with
+    no KeyboardInterrupt traceback (ctramp_common.child_entry)."""
+    (tmp_path / "slow_to_import.py").write_text("import time\nprint('importing', flush=True)\ntime.sleep(30)\n")
+    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    printer = Lines()
+    sup = Supervisor([ChildSpec("slow", [sys.executable, "-m", "slow_to_import"], restartable=True)], printer,
+                     None, max_restarts=0)
+    sup.start_all()
+    assert printer.wait_for("[slow] importing")
+    sup.stop_all()
+    assert sup.children[0].proc.returncode == 0
+    assert not any("Traceback" in line or "KeyboardInterrupt" in line for line in printer.lines), printer.lines
