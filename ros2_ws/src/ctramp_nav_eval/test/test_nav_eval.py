@@ -4,7 +4,7 @@ from dataclasses import replace
 
 import pytest
 
-from ctramp_nav_eval import cli
+from ctramp_nav_eval import cli, units
 from ctramp_nav_eval.goal_reaching import GoalConfig, run_goal_env
 from ctramp_nav_eval.report import median_ci, write_report
 from ctramp_nav_eval.team_exploration import ExploreConfig, run_explore, time_to_coverage
@@ -54,13 +54,13 @@ def test_cli_defaults_plan_like_the_live_navigator(monkeypatch):
     """Left unset, --unknown-cost is the live navigator's task default: 2 for goals, 0 for exploration;
     a value given is used in both experiments."""
     seen = []
-    monkeypatch.setattr(cli, "run_goal_env", lambda seed, cfg: seen.append(cfg) or [])
-    monkeypatch.setattr(cli, "run_explore", lambda seed, variant, cfg: seen.append(cfg) or {})
+    monkeypatch.setattr(units, "run_goal_env", lambda seed, cfg: seen.append(cfg) or [])
+    monkeypatch.setattr(units, "run_explore", lambda seed, variant, cfg: seen.append(cfg) or {})
     for argv, expected in (([], (2.0, 0.0)), (["--unknown-cost", "0.5"], (0.5, 0.5))):
         seen.clear()
         a = cli.parse_args(argv)
-        goals_unit, explore_unit = cli._units(a)[:2]
+        goals_unit, explore_unit = units.make_units(a)[:2]
         for unit in (goals_unit, explore_unit):
-            assert not cli._run_unit(unit + (a,))[3]
+            assert not units.run_unit(unit + (a,))[3]
         assert tuple(cfg.settings.unknown_cost for cfg in seen) == expected
     assert (a.goal_timeout, a.explore_seconds) == (90.0, 150.0)

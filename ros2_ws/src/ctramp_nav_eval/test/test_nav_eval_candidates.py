@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ctramp_nav_eval import cli
+from ctramp_nav_eval import cli, units
 from ctramp_nav_eval.goal_reaching import GoalConfig, run_goal_env
 from ctramp_nav_eval.nav_sim import SimRobot, SimSettings
 from ctramp_nav_eval.team_exploration import ExploreConfig, run_explore
@@ -55,7 +55,7 @@ def test_todays_variants_give_the_rows_they_gave_and_a_candidate_like_the_defaul
         if old["variant"] in uses_model and not model_unchanged:
             continue   # the shipped weights changed since the fixture: only their rows may differ
         assert new == old
-    assert [u[0] for u in cli._units(cli.parse_args(["--envs", "2"]))] == fixture["unit_keys"]
+    assert [u[0] for u in units.make_units(cli.parse_args(["--envs", "2"]))] == fixture["unit_keys"]
     by = {(r["experiment"], r["variant"]): r for r in goals + explore}
     assert {**by[("goals", same.name)], "variant": "default"} == by[("goals", "default")]
     assert {**by[("explore", same.name)], "variant": "predicted"} == by[("explore", "predicted")]

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ctramp_nav_eval import cli
+from ctramp_nav_eval import cli, units
 from ctramp_nav_eval.environments import EnvironmentSource, environment
 from ctramp_nav_eval.nav_sim import SimRobot, SimSettings, make_environment
 from ctramp_nav_eval.variants import EXPLORE_VARIANTS, GOAL_VARIANTS
@@ -169,7 +169,7 @@ def test_variant_lists_choose_the_units() -> None:
     a = cli.parse_args(["--variants", "map_share,own", "--dense-variants", "own,default",
                         "--explore-variants", "predicted", "--envs", "1"])
     assert a.variants == ("own", "map_share") and a.dense_variants == ("own", "default")
-    assert [u[0] for u in cli._units(a)] == [f"goals/default/{SEED0}", f"explore/default/{SEED0}/predicted",
+    assert [u[0] for u in units.make_units(a)] == [f"goals/default/{SEED0}", f"explore/default/{SEED0}/predicted",
                                              f"goals/dense/{SEED0}"]
 
 
@@ -189,9 +189,9 @@ def test_without_options_the_environments_and_rows_are_as_before(monkeypatch) ->
     assert _fingerprint(seed, SimSettings(obstacle_density=0.2)) == "d4413160de614f38"
     assert SimSettings().lidar(seed) == LidarConfig(rate_hz=1.0, horizontal_steps=180, num_threads=1, seed=seed)
     assert SimSettings().cruise_speed_mps == 1.0
-    monkeypatch.setattr(cli, "run_explore", lambda seed, variant, cfg: {"seed": seed})
+    monkeypatch.setattr(units, "run_explore", lambda seed, variant, cfg: {"seed": seed})
     a = cli.parse_args(["--experiment", "explore", "--envs", "1"])
-    _, rows, _, error = cli._run_unit(cli._units(a)[0] + (a,))
+    _, rows, _, error = units.run_unit(units.make_units(a)[0] + (a,))
     assert not error and rows == [{"seed": SEED0, "setting": "default"}]   # no terrain_file / world_draw
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ctramp_mapping.trajectory_recorder import TrajectoryRecorder
-from ctramp_nav_eval import cli
+from ctramp_nav_eval import cli, units
 from ctramp_nav_eval import goal_reaching
 from ctramp_nav_eval.goal_reaching import GoalConfig
 from ctramp_nav_eval.peer_radio import PeerRadio
@@ -74,16 +74,16 @@ def test_out_of_range_team_options_exit_2_naming_them(argv, option, capsys):
 
 
 def test_default_keys_are_unchanged_and_every_setting_gets_its_own():
-    keys = [u[0] for u in cli._units(cli.parse_args(["--envs", "1"]))]
+    keys = [u[0] for u in units.make_units(cli.parse_args(["--envs", "1"]))]
     assert keys == ["goals/default/1000000", "explore/default/1000000/nearest_frontier",
                     "explore/default/1000000/predicted", "explore/default/1000000/map_share", "goals/dense/1000000"]
-    units = cli._units(cli.parse_args(["--envs", "1", "--experiment", "goals", "--settings", "default",
-                                       "--robots", "3", "--comm-range", "5,10,20", "--link-loss", "0.2"]))
-    assert [u[0] for u in units] == [f"goals/default/1000000/robots3/range{r}/loss0.2" for r in (5, 10, 20)]
-    assert [u[5] for u in units] == [(3, r, 0.2) for r in (5.0, 10.0, 20.0)]
+    team = units.make_units(cli.parse_args(["--envs", "1", "--experiment", "goals", "--settings", "default",
+                                            "--robots", "3", "--comm-range", "5,10,20", "--link-loss", "0.2"]))
+    assert [u[0] for u in team] == [f"goals/default/1000000/robots3/range{r}/loss0.2" for r in (5, 10, 20)]
+    assert [u[5] for u in team] == [(3, r, 0.2) for r in (5.0, 10.0, 20.0)]
     # goal reaching with two robots is gated only when a radio option is given
-    assert cli._units(cli.parse_args(["--envs", "1", "--experiment", "goals", "--settings", "default",
-                                      "--link-loss", "0"]))[0][5] == (2, 10.0, 0.0)
+    assert units.make_units(cli.parse_args(["--envs", "1", "--experiment", "goals", "--settings", "default",
+                                            "--link-loss", "0"]))[0][5] == (2, 10.0, 0.0)
     assert GoalConfig().link_range_m is None and GoalConfig(robots=3).link_range_m == 10.0
 
 
