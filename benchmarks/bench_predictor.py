@@ -8,8 +8,8 @@ Times, as medians of --runs (process CPU time, one torch thread as the node runs
 compared configurations timed round-robin, since this machine's speed drifts from minute to minute):
 - ``predict_windowed`` on a 256 x 256 map with the left half observed and a 150-point peer path
   (what the node runs per peer, with its predictor options, LIVE_OPTIONS; and without the traced
-  network), the network's eager forward pass alone (and as the offline evaluations run it), and the rest (resampling, the pre-fill
-  channels, the fill rule, pasting the window);
+  network), the network's eager forward pass alone (and as the offline evaluations run it), and
+  the rest (resampling, the pre-fill channels, the fill rule, pasting the window);
 - the forward pass per map at batch sizes --batches: whether predicting several peers in one
   pass would be cheaper per peer;
 - a new map over --peers peers' predictions: fusing them again against laying the map over the

@@ -173,9 +173,9 @@ class Supervisor:
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
             child.log_file = open(self.log_dir / f"{child.spec.name}.log", "a", encoding="utf-8")
+        argv = with_niceness(guarded(child.spec.argv), child.spec.nice, child.spec.batch)
         child.proc = subprocess.Popen(
-            with_niceness(guarded(child.spec.argv), child.spec.nice, child.spec.batch), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
+            argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             start_new_session=True, text=True, errors="replace", bufsize=1, env=os.environ.copy())
         child.started_at = time.monotonic()
         child.pump = threading.Thread(target=self._pump, args=(child,), daemon=True)

@@ -66,7 +66,8 @@ def test_traced_network_equals_the_eager_one_bit_for_bit(trained, method):
     the eager network's fields."""
     model_dir, (height, traj) = trained
     options = {**LIVE_OPTIONS, "trace": False}
-    eager, traced = MapPredictor.load(model_dir, method, **options), MapPredictor.load(model_dir, method, **LIVE_OPTIONS)
+    eager = MapPredictor.load(model_dir, method, **options)
+    traced = MapPredictor.load(model_dir, method, **LIVE_OPTIONS)
     rng = np.random.default_rng(3)
     big = np.repeat(np.repeat(height, 2, 0), 2, 1)[:100, :100]
     for h, path in ((height, traj), (height, traj[:3]), (height, None), (big, np.vstack([traj, traj[::-1]]))):
