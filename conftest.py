@@ -10,6 +10,9 @@ Fixtures:
   ``spin_until(pred, timeout_s)`` that spins until pred() is true (never a fixed sleep).
 - ``spawn``: starts a child process (a node under test) in the test's DDS domain;
   teardown sends SIGINT, then SIGTERM, then SIGKILL, so nothing is left behind.
+
+At the end of a session, the Fast DDS shared-memory segments of participants killed by a signal
+are removed from /dev/shm (ctramp_common.dds_shm).
 """
 from __future__ import annotations
 
@@ -140,3 +143,10 @@ def tiny_models(tmp_path_factory) -> Path:
     train_main(["--config", str(cfg), "--data", str(root / "data"), "--out", str(root / "run"),
                 "--epochs", "1"])
     return root / "run" / "models"
+
+
+def pytest_sessionfinish(session, exitstatus) -> None:
+    """Tests kill nodes on purpose (crash recovery, SIGKILL as a teardown's last resort): remove the
+    Fast DDS shared-memory segments their dead participants left in /dev/shm."""
+    from ctramp_common.dds_shm import remove_zombie_segments
+    remove_zombie_segments()

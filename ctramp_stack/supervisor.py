@@ -249,6 +249,18 @@ class Supervisor:
                 c.pump.join(timeout=0.5)
             if c.log_file is not None:
                 c.log_file.close()
+        self._remove_dds_leftovers()
+
+    def _remove_dds_leftovers(self) -> None:
+        """A child killed by a signal (a crash, SIGKILL) leaves its Fast DDS shared-memory segment
+        in /dev/shm; remove the dead participants' ones (ctramp_common.dds_shm)."""
+        codes = [code for c in self.children for code in c.exit_codes]
+        codes += [c.proc.returncode for c in self.children if c.proc is not None and c.proc.returncode is not None]
+        if not any(code < 0 for code in codes):
+            return
+        from ctramp_common.dds_shm import remove_zombie_segments
+        if removed := remove_zombie_segments():
+            self.printer.line(f"[run_stack] removed {removed} shared-memory segment(s) of stopped DDS participants")
 
     @staticmethod
     def _wait(group: list[Child], deadline: float) -> None:

@@ -240,3 +240,21 @@ def test_a_child_stopped_while_it_imports_stops_quietly(tmp_path, monkeypatch):
     sup.stop_all()
     assert sup.children[0].proc.returncode == 0
     assert not any("Traceback" in line or "KeyboardInterrupt" in line for line in printer.lines), printer.lines
+
+
+def test_dds_segments_are_cleaned_only_after_a_child_died_by_a_signal(monkeypatch):
+    """A child killed by a signal leaves its Fast DDS segment in /dev/shm: after such a stop the
+    supervisor removes the dead participants' segments (ctramp_common.dds_shm), else it does not look."""
+    import ctramp_common.dds_shm as dds_shm
+
+    calls = []
+    monkeypatch.setattr(dds_shm, "remove_zombie_segments", lambda: calls.append(1) or 3)
+    for code, cleaned in ((OBEDIENT, False), (STUBBORN, True)):
+        printer = Lines()
+        sup = Supervisor([_spec("child", code)], printer, None, 0)
+        sup.start_all()
+        assert printer.wait_for("] ready"), printer.lines
+        calls.clear()
+        sup.stop_all(grace_s=1.0)
+        assert bool(calls) == cleaned
+        assert any("removed 3 shared-memory segment(s)" in line for line in printer.lines) == cleaned
