@@ -33,7 +33,8 @@ __all__ = ["main", "parse_args", "run_pending", "unit_keys"]   # select_default 
 
 
 def run_pending(a: argparse.Namespace, runs: Path) -> int:
-    """Every unit not yet in runs.jsonl, appended as it finishes; 2 when --ray cannot start."""
+    """Every unit not yet in runs.jsonl, appended as it finishes; 2 when --ray cannot start, 130
+    when interrupted (Ctrl-C: what finished is recorded, a rerun goes on from there)."""
     done = set()
     if runs.exists():
         done = {json.loads(line)["key"] for line in runs.read_text().splitlines() if line.strip()}
@@ -49,6 +50,7 @@ def run_pending(a: argparse.Namespace, runs: Path) -> int:
             print(f"ctramp-nav-eval: {exc}", file=sys.stderr)
             return 2
     from tqdm import tqdm
+    recorded = 0
     try:
         with runs.open("a") as fh, tqdm(total=len(todo), desc="nav-eval", unit="run") as bar:
             for key, rows, wall, error in run_units(run_unit, todo, a.workers, on_ray=a.ray is not None):
@@ -61,8 +63,13 @@ def run_pending(a: argparse.Namespace, runs: Path) -> int:
                     return 2
                 fh.write(json.dumps({"key": key, "wall_s": round(wall, 2), "error": error, "rows": rows}) + "\n")
                 fh.flush()
+                recorded += 1
                 if error:
                     tqdm.write(f"{key}: {error}")
+    except KeyboardInterrupt:   # the pool's workers ignore SIGINT; leaving the pool ends them
+        print(f"ctramp-nav-eval: interrupted; {recorded} of {len(todo)} units recorded in {runs} this run, "
+              "rerun the same command to go on", file=sys.stderr)
+        return 130
     finally:
         if owns_ray:
             ray_runner.shutdown()

@@ -8,6 +8,7 @@ RAY_RETRIES times; a unit that raised is not (it returns its error, which is det
 from __future__ import annotations
 
 import multiprocessing as mp
+import signal
 from collections.abc import Callable, Iterator
 
 from ctramp_datasets.cli import _limit_threads as limit_threads
@@ -16,6 +17,13 @@ RAY_RETRIES = 2
 
 # (key, rows, wall_s, error); rows is None for a Ray task that was lost every time (not recorded)
 UnitResult = tuple[str, "list[dict] | None", float, str]
+
+
+def _pool_worker_init() -> None:
+    """One thread per library; Ctrl-C is the parent's to handle (it ends the pool), so a worker
+    does not print a KeyboardInterrupt traceback of its own."""
+    limit_threads()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _ray_task(job: tuple) -> dict:
@@ -35,7 +43,7 @@ def run_units(fn: Callable[[tuple], tuple], units: list[tuple], workers: int,
     if not units:
         return
     if not on_ray:
-        with mp.get_context("spawn").Pool(min(workers, len(units)), initializer=limit_threads) as pool:
+        with mp.get_context("spawn").Pool(min(workers, len(units)), initializer=_pool_worker_init) as pool:
             yield from pool.imap_unordered(fn, units)
         return
     from ctramp_datasets import ray_runner

@@ -210,3 +210,28 @@ def test_ray_gives_the_process_pool_rows(tmp_path: Path) -> None:
     assert cli.main([*QUICK, "--envs", "1", "--out", str(pool)]) == 0
     assert cli.main([*QUICK, "--envs", "1", "--ray", "local", "--out", str(on_ray)]) == 0
     assert unit_rows(on_ray) == unit_rows(pool) != {}
+
+
+def test_ctrl_c_keeps_what_finished_and_says_how_to_go_on(tmp_path):
+    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) mid-run: exit 130, no
+    traceback from the command or its pool's workers, the finished units stay in runs.jsonl."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "nav"
+    argv = [sys.executable, "-m", "ctramp_nav_eval.cli", "--experiment", "explore", "--explore-variants",
+            "nearest_frontier", "--explore-seconds", "60", "--workers", "2", "--envs", "4", "--out", str(out)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (out / "runs.jsonl").exists():
+        time.sleep(0.2)   # the pool is up and the units are running (the file is opened before the first)
+    time.sleep(2.0)
+    os.killpg(proc.pid, signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr[-2000:]
+    assert "interrupted" in stderr and "rerun the same command" in stderr
+    assert "Traceback" not in stderr + stdout, stderr[-2000:]
+    assert not (out / "report.md").exists()
