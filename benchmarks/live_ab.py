@@ -46,6 +46,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))   # ctramp_stack lives beside run_stack.py
 
+from ctramp_common.paths import shown_path  # noqa: E402
 from ctramp_nav_eval.live_ab import (ALIGN_FROM, ALIGNS, EXPECT_SIGNS, WITH, WITHOUT, coverage_at, markdown,  # noqa: E402
                                      seed_row, summarize, time_summary)
 from ctramp_stack.stack_process import StackProcess, cpu_model, stack_env, tree_cpu_seconds  # noqa: E402
@@ -260,13 +261,6 @@ def run_variant(args: argparse.Namespace, seed: int, prediction: bool, log_dir: 
             "series": [[round(t, 3), round(c, 5)] for t, c in series]}
 
 
-def _shown(path: Path) -> str:
-    """A path as the results record it: relative to the repository when inside it (no home or
-    machine directories in committed results)."""
-    resolved = Path(path).resolve()
-    return str(resolved.relative_to(ROOT)) if resolved.is_relative_to(ROOT) else str(path)
-
-
 def _commit() -> str:
     try:
         out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
@@ -307,7 +301,7 @@ def main(argv: list[str] | None = None) -> int:
     result = {"command": shlex.join(["benchmarks/live_ab.py", *(sys.argv[1:] if argv is None else argv)]),
               "cpu": cpu_model(), "cores": os.cpu_count(), "load_start": os.getloadavg()[0],
               "commit": _commit(), "robots": args.robots, "at_s": args.at_s, "align": args.align, "seeds": seeds,
-              "model_dir": _shown(args.model_dir), "stack_args": args.stack_arg, "rows": []}
+              "model_dir": shown_path(args.model_dir, ROOT), "stack_args": args.stack_arg, "rows": []}
     print(f"CPU: {result['cpu']}, {result['cores']} cores; load average at start "
           f"{' '.join(f'{x:.1f}' for x in os.getloadavg())}; {len(seeds)} seeds x 2 runs of {args.robots} robots "
           f"to {args.at_s:g} s of sim time {ALIGN_FROM[args.align]}; ROS_DOMAIN_ID={args.domain_id}", flush=True)

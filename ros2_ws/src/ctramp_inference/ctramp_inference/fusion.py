@@ -42,13 +42,14 @@ class PeerFusion:
 
 def fuse_peers(predictions: Sequence, shape: tuple[int, int]) -> PeerFusion:
     """Per cell, the prediction with the highest confidence (ties: the one listed first)."""
+    shape = tuple(shape)
     best_conf = np.zeros(shape, np.float32)
     height = np.full(shape, np.nan, np.float32)
     obstacle = np.zeros(shape, np.float32)
     source = np.full(shape, -1, np.int16)
     for k, pred in enumerate(predictions):
-        if pred.height.shape != tuple(shape):
-            raise ValueError(f"prediction {k} has shape {pred.height.shape}, map has {tuple(shape)}")
+        if pred.height.shape != shape:
+            raise ValueError(f"prediction {k} has shape {pred.height.shape}, map has {shape}")
         conf = np.where(pred.predicted_mask, pred.confidence, 0.0).astype(np.float32)
         better = conf > best_conf
         best_conf = np.where(better, conf, best_conf)

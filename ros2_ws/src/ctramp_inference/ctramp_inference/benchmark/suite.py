@@ -22,13 +22,13 @@ and the targets each held-out set is held to (OOD_TARGETS, ood_targets) are here
 from __future__ import annotations
 
 import math
-import os
 import re
 import shlex
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
 
+from ctramp_common.paths import shown_path
 from ctramp_inference.benchmark.analysis import same_cells_name
 
 ROLES = ("val", "test")
@@ -64,11 +64,11 @@ class SuiteSet:
 
     def make_commands(self) -> list[str]:
         """The two commands that generate this set's environments and build its dataset."""
-        gen = ["ctramp-generate-dataset", "--out", _shown(self.bags), "--seeds", self.seeds_text,
+        gen = ["ctramp-generate-dataset", "--out", shown_path(self.bags), "--seeds", self.seeds_text,
                "--sim-seconds", f"{self.sim_seconds:g}", "--workers", "2"]
         if self.world_config is not None:
-            gen += ["--world-config", _shown(self.world_config)]
-        build = ["ctramp-build-dataset", "--bags", _shown(self.bags), "--out", _shown(self.dataset),
+            gen += ["--world-config", shown_path(self.world_config)]
+        build = ["ctramp-build-dataset", "--bags", shown_path(self.bags), "--out", shown_path(self.dataset),
                  "--cells", str(self.cells), "--rotations", "0"]
         if self.split == "test":   # explicit, whatever the default test rule of the builder is
             build += ["--test-seeds", self.seeds_text]
@@ -81,14 +81,6 @@ class SuiteSet:
 class Suite:
     path: Path
     sets: tuple[SuiteSet, ...]
-
-
-def _shown(path: Path) -> str:
-    """``path`` relative to the working directory when it lies under it (as a user would type it)."""
-    try:
-        return os.path.relpath(path) if Path(path).resolve().is_relative_to(Path.cwd().resolve()) else str(path)
-    except ValueError:
-        return str(path)
 
 
 def parse_seeds(text: Any, where: str) -> tuple[int, int]:
